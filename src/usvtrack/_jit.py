@@ -1,0 +1,121 @@
+"""Compiler options and the typed function interfaces of the compiled loop.
+
+Every ``@njit`` in usvtrack goes through :func:`kernel`, so compiler options live in one place.
+Component kernels (controller laws, observers, ...) are *first-class functions*: the simulation loop
+receives them as arguments typed by the signatures below, so one compiled loop serves every
+controller/observer combination and its machine code is cached on disk (``cache=True``).
+Functions are compiled lazily, for exactly their signature, the first time a simulation needs them.
+
+All kernels run unchanged under ``NUMBA_DISABLE_JIT=1`` (plain Python, for debugging and coverage).
+"""
+
+from __future__ import annotations
+
+import threading
+
+import numba
+import numba.core.options
+from numba import float64, int64, types, void
+
+#: Options shared by every compiled function.
+#:
+#: * ``error_model="numpy"``: 1/0 gives inf instead of raising, so a blow-up surfaces as a
+#:   non-finite state that the loop reports.
+#: * ``fastmath`` stays off: it would let LLVM assume that no NaN occurs, which breaks divergence
+#:   detection.
+#: * ``_nrt=False``: kernels never allocate (work arrays come from the caller), so they need no
+#:   reference counting. With it on, every array passed between inlined helpers costs an atomic
+#:   increment/decrement pair that the loop pays at every step (measured: the closed loop runs
+#:   about 1.5x faster without). The option is private to Numba; :data:`NRT_FREE` records whether
+#:   this Numba accepts it.
+JIT_OPTIONS = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
+NRT_FREE = hasattr(numba.core.options.DefaultOptions, "_nrt")
+
+DISABLED = bool(numba.config.DISABLE_JIT)
+
+#: Kernel arrays are C-contiguous: with layout "A" every access goes through strides and the
+#: closed loop runs about 1.5x slower.
+vec = float64[::1]
+mat = float64[:, ::1]
+
+#: Controller law: ``law(t, x, z, ref, theta_hat, cp, mp, tau, aux)`` writes ``tau`` (3) and ``aux``.
+#: ``x = [eta, nu]`` (6), ``z`` the controller's own states, ``ref = [eta_d, deta_d, ddeta_d]`` (9),
+#: ``theta_hat`` the observer estimate (3, zeros without an observer), ``cp`` the controller's packed
+#: parameters, ``mp`` the vessel's packed parameters.
+LAW_SIG = void(float64, vec, vec, vec, vec, vec, vec, vec, vec)
+#: Controller-state derivative: ``zdot(t, x, z, ref, cp, mp, dz)`` writes ``dz``.
+ZDOT_SIG = void(float64, vec, vec, vec, vec, vec, vec)
+#: Observer dynamics: ``obs(t, x, zo, tau, op, mp, dzo)`` writes ``dzo``.
+OBS_SIG = void(float64, vec, vec, vec, vec, vec, vec)
+
+LAW_T = types.FunctionType(LAW_SIG)
+ZDOT_T = types.FunctionType(ZDOT_SIG)
+OBS_T = types.FunctionType(OBS_SIG)
+
+_lock = threading.Lock()
+
+
+def kernel(fn):
+    """Decorate a compiled helper: ``numba.njit`` with :data:`JIT_OPTIONS`, inlined into its
+    callers at Numba-IR level (``inline="always"``). A call between compiled functions that passes
+    arrays otherwise costs an atomic reference-count round trip per array."""
+    return numba.njit(**JIT_OPTIONS, inline="always")(fn)
+
+
+def entry(fn=None, *, parallel: bool = False, nrt: bool = False):
+    """Decorate a compiled entry point: the loop, a batch, or a component kernel (controller law,
+    observer), reached from Python or through a first-class function argument.
+
+    Entry points are not marked for inlining (the mark slows the function itself down) and are
+    compiled without reference counting (``_nrt=False``, see :data:`JIT_OPTIONS`): they allocate
+    nothing. Parallel entry points allocate per-run work arrays and keep it.
+    """
+
+    def wrap(f):
+        options = dict(JIT_OPTIONS)
+        if parallel:
+            options["parallel"] = True
+        elif NRT_FREE and not nrt:
+            options["_nrt"] = False
+        return numba.njit(**options)(f)
+
+    return wrap(fn) if fn is not None else wrap
+
+
+def compiled(dispatcher, signature, *, frozen: bool = False):
+    """Return ``dispatcher`` compiled for ``signature`` (once per process; a no-op without JIT).
+
+    ``frozen=True`` forbids any further specialisation, so a call with mismatching argument types
+    fails loudly instead of silently compiling (and caching) a second variant.
+    """
+    if DISABLED:
+        return dispatcher
+    with _lock:
+        if signature.args not in dispatcher.overloads:
+            dispatcher.compile(signature)
+        if frozen:
+            dispatcher.disable_compile()
+    return dispatcher
+
+
+def python(fn):
+    """The plain-Python function behind a compiled kernel (itself when JIT is disabled)."""
+    return getattr(fn, "py_func", fn)
+
+
+__all__ = [
+    "JIT_OPTIONS",
+    "DISABLED",
+    "LAW_SIG",
+    "ZDOT_SIG",
+    "OBS_SIG",
+    "LAW_T",
+    "ZDOT_T",
+    "OBS_T",
+    "kernel",
+    "entry",
+    "compiled",
+    "python",
+    "float64",
+    "int64",
+]

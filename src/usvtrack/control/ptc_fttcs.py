@@ -1,0 +1,100 @@
+"""PTC-FTTCS: the paper's predefined-time fast trajectory-tracking controller (SPEC §6, E30–E38).
+
+Errors eps1 = eta - eta_d, eps2 = eta_dot - eta_d_dot (E30). Per axis, with k = pi / (2 T_d2 rho),
+
+    s_p = eps2 + k (|eps1|^{1-rho} + |eps1|^{1+rho}) sat(eps1)                           (E34)
+    tau = B^{-1} { eta_d_ddot - theta_hat - k G(eps1) eps2
+                   - k (|s_p|^{1-rho} + |s_p|^{1+rho}) sat(s_p) - xi_d sat(s_p) }          (E37)
+
+with sat of width xi_b (E0), G the bracket of E35 ("paper") or the exact derivative E36, and the
+exponent rho switched from 0.5 to 1 where |eps1| < delta_rho (E38). Convergence within 2 T_d2 is
+claimed (E39); SPEC §6.5 explains why it holds only in the practical sense.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar, Literal
+
+import numpy as np
+
+from .._jit import entry, kernel
+from ..config import option
+from ..model import apply_b_inv
+from ..ops import fpow, neg_pow, sat
+from .base import CONTROLLERS, Controller, tracking_errors
+
+
+@kernel
+def _surface(e1, e2, rho, td2, xi_b):
+    """s_p of E34 for one axis, and k = pi / (2 T_d2 rho)."""
+    k = math.pi / (2.0 * td2 * rho)
+    a = abs(e1)
+    return e2 + k * (fpow(a, 1.0 - rho) + fpow(a, 1.0 + rho)) * sat(e1, xi_b), k
+
+
+@kernel
+def _axis(e1, e2, dd_ref, theta_hat, cp):
+    """(w, s_p, rho) for one axis, tau = B^-1 w (E34–E38)."""
+    td2, rho, rho_sw, xi_b, xi_d, delta_rho = cp[0], cp[1], cp[2], cp[3], cp[4], cp[5]
+    exact, switching, compensate = cp[6], cp[7], cp[8]
+    s, k = _surface(e1, e2, rho, td2, xi_b)
+    if switching != 0.0 and s != 0.0 and abs(e1) < delta_rho:   # E38
+        rho = rho_sw
+        s, k = _surface(e1, e2, rho, td2, xi_b)
+    a = abs(e1)
+    if exact != 0.0 and a <= xi_b:                               # E36, inside the boundary layer
+        g = ((2.0 - rho) * fpow(a, 1.0 - rho) + (2.0 + rho) * fpow(a, 1.0 + rho)) / xi_b
+    else:                                                        # E35
+        g = (1.0 - rho) * neg_pow(e1, rho) + (1.0 + rho) * fpow(a, rho)
+    sa = abs(s)
+    sat_s = sat(s, xi_b)
+    w = (dd_ref - compensate * theta_hat - k * g * e2
+         - k * (fpow(sa, 1.0 - rho) + fpow(sa, 1.0 + rho)) * sat_s - xi_d * sat_s)   # E37
+    return w, s, rho
+
+
+@entry
+def _law(t, x, z, ref, theta_hat, cp, mp, tau, aux):
+    e1, e2, e3, d1, d2, d3 = tracking_errors(x, ref)
+    w1, s1, r1 = _axis(e1, d1, ref[6], theta_hat[0], cp)
+    w2, s2, r2 = _axis(e2, d2, ref[7], theta_hat[1], cp)
+    w3, s3, r3 = _axis(e3, d3, ref[8], theta_hat[2], cp)
+    aux[0], aux[1], aux[2], aux[3], aux[4], aux[5] = s1, s2, s3, r1, r2, r3
+    tau[0], tau[1], tau[2] = apply_b_inv(x[2], w1, w2, w3, mp)
+
+
+@CONTROLLERS.register
+@dataclass(frozen=True)
+class PTCFTTCS(Controller):
+    """Predefined-time tracking control (E30–E38); pair it with the PTC-SMO observer."""
+
+    kind: ClassVar[str] = "ptc_fttcs"
+    summary: ClassVar[str] = "PTC-FTTCS, the paper's predefined-time tracking law (E30-E38)"
+    law: ClassVar = _law
+    aux_labels: ClassVar[tuple[str, ...]] = ("s_x", "s_y", "s_psi", "rho_x", "rho_y", "rho_psi")
+
+    Td2: float = option(0.05, "predefined time T_d2 of the tracking loop", unit="s", gt=0.0,
+                        spec="§6.6, Table 3")
+    rho: float = option(0.5, "exponent rho (paper m) away from eps1 = 0", gt=0.0, le=1.0, spec="E38")
+    rho_switched: float = option(1.0, "exponent rho where |eps1| < delta_rho", gt=0.0, le=1.0,
+                                 spec="E38")
+    xi_b: float = option(0.06, "width of the sat boundary layer", gt=0.0, spec="§6.1, §10 #16")
+    xi_d: float = option(0.06, "robust gain: bound on the observation error", ge=0.0,
+                         spec="E37, §10 #16")
+    delta_rho: float = option(1e-3, "threshold on |eps1| of the rho switch", gt=0.0, spec="E38, §10 #18")
+    sp_derivative: Literal["paper", "exact"] = option(
+        "paper", "surface derivative: the paper's (E35) or the exact one (E36)", spec="§6.2, §10 #17")
+    rho_switch: Literal["paper", "off"] = option(
+        "paper", "switch rho near eps1 = 0 (E38), or keep rho fixed", spec="E38, §10 #17")
+    ptc_compensate: bool = option(True, "subtract the observer estimate theta_hat in the law",
+                                  spec="E37, §10 #15")
+
+    def needs_estimate(self) -> bool:
+        return self.ptc_compensate
+
+    def pack(self):
+        return np.array([self.Td2, self.rho, self.rho_switched, self.xi_b, self.xi_d,
+                         self.delta_rho, self.sp_derivative == "exact", self.rho_switch == "paper",
+                         self.ptc_compensate], dtype=float)

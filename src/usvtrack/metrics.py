@@ -1,0 +1,159 @@
+"""Run metrics, accumulated inside the compiled loop at every integration step.
+
+Metrics are updated at each step (not from the decimated log), so settling times are exact to one
+step and a Monte-Carlo sweep needs no time series at all. Definitions (e = eta - eta_d, SI units):
+
+* ``rms_error_after_Ts`` / ``max_error_after_Ts``: per axis, over samples with t >= T (``after``).
+* ``settling_time``: for each threshold eps, inf{t : max_i |e_i(t')| < eps for all t' >= t}
+  (SPEC §9.2); ``None`` if the error is above eps at the end (or the run diverged).
+* ``observer_settling_time``: the same on ||Θ - theta_hat||_inf (only with an observer).
+* ``peak_tau``, ``peak_tau_after_Ts``: max |tau_i|; ``control_effort``: ∫ ||tau||² dt (N² s);
+  ``tau_total_variation``: sum over steps of |tau_i(k) - tau_i(k-1)|.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._jit import kernel
+from .config import Component, option
+
+# Accumulator layout
+N_AFTER = 0
+SUM_E2 = 1          # 3
+MAX_E = 4           # 3
+PEAK_TAU = 7        # 3
+PEAK_TAU_AFTER = 10  # 3
+EFFORT = 13
+TV = 14             # 3
+TAU_PREV = 17       # 3
+HAVE_PREV = 20
+T_LAST = 21
+FINAL_E = 22        # 3
+OBS_MAX_AFTER = 25
+SETTLE = 26         # last violation times: settling thresholds, then observer thresholds
+AXES = ("x", "y", "psi")
+TAU_AXES = ("u", "v", "r")
+
+
+@dataclass(frozen=True)
+class MetricsSpec(Component):
+    """The ``[metrics]`` table: windows and thresholds of the run metrics."""
+
+    after: float = option(5.0, "start of the window of the *_after_* metrics", unit="s", ge=0.0,
+                          spec="§9.2")
+    settling_thresholds: tuple[float, ...] = option(
+        (0.1, 0.01, 0.001), "thresholds eps of settling_time on max_i |e_i|", gt=0.0, spec="§9.2")
+    observer_thresholds: tuple[float, ...] = option(
+        (1.0, 0.1), "thresholds of observer_settling_time on ||Θ - theta_hat||_inf", gt=0.0,
+        spec="§9.2")
+
+    def pack(self) -> np.ndarray:
+        """``mpar = [after, n_e, n_o, e thresholds..., observer thresholds...]``."""
+        return np.array([self.after, len(self.settling_thresholds), len(self.observer_thresholds),
+                         *self.settling_thresholds, *self.observer_thresholds], dtype=float)
+
+    def accumulator(self) -> np.ndarray:
+        """A fresh accumulator (last violation times start as NaN: never violated)."""
+        acc = np.zeros(SETTLE + len(self.settling_thresholds) + len(self.observer_thresholds))
+        acc[SETTLE:] = np.nan
+        acc[OBS_MAX_AFTER] = 0.0
+        return acc
+
+    def keys(self) -> dict[str, str]:
+        tag = f"{self.after:g}s"
+        return {"rms": f"rms_error_after_{tag}", "max": f"max_error_after_{tag}",
+                "peak_after": f"peak_tau_after_{tag}", "obs_max": f"observer_max_error_after_{tag}"}
+
+
+@kernel
+def accumulate(acc, mpar, t, h, e1, e2, e3, tau, applied, obs_err):
+    """Update ``acc`` with the sample at time ``t``; ``applied``: tau is held over [t, t + h);
+    ``obs_err < 0`` means no observer."""
+    after = mpar[0]
+    ne = int(mpar[1])
+    no = int(mpar[2])
+    acc[T_LAST] = t
+    acc[FINAL_E], acc[FINAL_E + 1], acc[FINAL_E + 2] = e1, e2, e3
+    emax = max(abs(e1), abs(e2), abs(e3))
+    for j in range(ne):
+        if emax >= mpar[3 + j]:
+            acc[SETTLE + j] = t
+    if obs_err >= 0.0:
+        for j in range(no):
+            if obs_err >= mpar[3 + ne + j]:
+                acc[SETTLE + ne + j] = t
+    late = t >= after
+    if late:
+        acc[N_AFTER] += 1.0
+        acc[SUM_E2] += e1 * e1
+        acc[SUM_E2 + 1] += e2 * e2
+        acc[SUM_E2 + 2] += e3 * e3
+        acc[MAX_E] = max(acc[MAX_E], abs(e1))
+        acc[MAX_E + 1] = max(acc[MAX_E + 1], abs(e2))
+        acc[MAX_E + 2] = max(acc[MAX_E + 2], abs(e3))
+        if obs_err >= 0.0:
+            acc[OBS_MAX_AFTER] = max(acc[OBS_MAX_AFTER], obs_err)
+    if applied:
+        acc[EFFORT] += (tau[0] * tau[0] + tau[1] * tau[1] + tau[2] * tau[2]) * h
+        for i in range(3):
+            a = abs(tau[i])
+            acc[PEAK_TAU + i] = max(acc[PEAK_TAU + i], a)
+            if late:
+                acc[PEAK_TAU_AFTER + i] = max(acc[PEAK_TAU_AFTER + i], a)
+            if acc[HAVE_PREV] != 0.0:
+                acc[TV + i] += abs(tau[i] - acc[TAU_PREV + i])
+            acc[TAU_PREV + i] = tau[i]
+        acc[HAVE_PREV] = 1.0
+
+
+def _settling(last_violation: float, t_last: float, h: float, valid: bool):
+    if not valid:
+        return None
+    if math.isnan(last_violation):
+        return 0.0
+    if last_violation >= t_last:
+        return None
+    return float(last_violation + h)
+
+
+def summarize(acc: np.ndarray, spec: MetricsSpec, h: float, *, observer: bool, diverged: bool) -> dict:
+    """Metrics dictionary (JSON-ready) from an accumulator."""
+    keys = spec.keys()
+    n = acc[N_AFTER]
+    axes = lambda values: {a: float(v) for a, v in zip(AXES, values)}  # noqa: E731
+    taus = lambda values: {a: float(v) for a, v in zip(TAU_AXES, values)}  # noqa: E731
+    t_last = acc[T_LAST]
+    ne = len(spec.settling_thresholds)
+    out = {
+        keys["rms"]: axes(np.sqrt(acc[SUM_E2:SUM_E2 + 3] / n)) if n else axes([math.nan] * 3),
+        keys["max"]: axes(acc[MAX_E:MAX_E + 3]) if n else axes([math.nan] * 3),
+        "settling_time": {f"{thr:g}": _settling(acc[SETTLE + j], t_last, h, not diverged)
+                          for j, thr in enumerate(spec.settling_thresholds)},
+        "final_error": axes(acc[FINAL_E:FINAL_E + 3]),
+        "peak_tau": taus(acc[PEAK_TAU:PEAK_TAU + 3]),
+        keys["peak_after"]: taus(acc[PEAK_TAU_AFTER:PEAK_TAU_AFTER + 3]),
+        "control_effort": float(acc[EFFORT]),
+        "tau_total_variation": taus(acc[TV:TV + 3]),
+    }
+    if observer:
+        out["observer_settling_time"] = {
+            f"{thr:g}": _settling(acc[SETTLE + ne + j], t_last, h, not diverged)
+            for j, thr in enumerate(spec.observer_thresholds)}
+        out[keys["obs_max"]] = float(acc[OBS_MAX_AFTER]) if n else math.nan
+    return out
+
+
+def flatten(metrics: dict, sep: str = "_") -> dict:
+    """Nested keys joined by ``sep``: ``{"settling_time": {"0.01": 1}}`` -> ``{"settling_time_0.01": 1}``."""
+    out = {}
+    for key, value in metrics.items():
+        if isinstance(value, dict):
+            for sub, v in flatten(value, sep).items():
+                out[f"{key}{sep}{sub}"] = v
+        else:
+            out[key] = value
+    return out
