@@ -16,8 +16,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
 
-import tomli_w
-
 from .config import Component, Registry, Vec3, option
 from .control import CONTROLLERS, Controller
 from .disturbances import DISTURBANCES, Disturbance, NoDisturbance
@@ -154,7 +152,9 @@ class Scenario:
 
     def dumps(self) -> str:
         """Resolved scenario as TOML text."""
-        return tomli_w.dumps(self.to_dict())
+        from .io import dumps_toml
+
+        return dumps_toml(self.to_dict())
 
     def updated(self, changes: Mapping[str, Any]) -> "Scenario":
         """A new scenario with values set at dotted paths (``{"controller.Td2": 0.1}``).

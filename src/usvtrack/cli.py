@@ -1,0 +1,265 @@
+"""The ``usvtrack`` command line: run, reproduce, sweep, report, list.
+
+User mistakes (bad scenario fields, missing files) end with a one-line ``usvtrack: error: ...`` on
+stderr and exit status 2, without a traceback and without writing anything. Exit status 1 means
+that a simulation diverged (its data up to the divergence is written), 130 that it was interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from . import __version__
+from .errors import UsvtrackError
+
+EXIT_OK, EXIT_DIVERGED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class CLIError(UsvtrackError):
+    """A usage error detected by the CLI itself."""
+
+
+def _formats(text: str) -> tuple[str, ...]:
+    from .io import FORMATS
+
+    out = tuple(f.strip() for f in text.split(",") if f.strip())
+    for f in out:
+        if f not in FORMATS:
+            raise argparse.ArgumentTypeError(f"unknown format {f!r} (allowed: {', '.join(FORMATS)})")
+    return out
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _out_dir(path: str) -> Path:
+    out = Path(path)
+    if out.exists() and not out.is_dir():
+        raise CLIError(f"--out {path}: exists and is not a directory")
+    return out
+
+
+class Progress:
+    """A progress bar on stderr (tqdm) that appears only for work longer than a second."""
+
+    def __init__(self, total: int, desc: str, unit: str, *, quiet: bool = False):
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=total, desc=desc, unit=unit, unit_scale=True, delay=1.0,
+                        disable=quiet, file=sys.stderr, dynamic_ncols=True, leave=False)
+        self.done = 0
+
+    def to(self, done: int, total: int | None = None):
+        self.bar.update(done - self.done)
+        self.done = done
+
+    def add(self, n: int = 1):
+        self.to(self.done + n)
+
+    def close(self):
+        self.bar.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# Commands
+
+
+def cmd_run(args) -> int:
+    from .io import save_timeseries, write_json, write_text
+    from .scenario import load_scenario
+    from .sim import simulate
+
+    scenario = load_scenario(args.scenario)
+    out = _out_dir(args.out)
+    with Progress(scenario.simulation.n_steps, scenario.label(), "step", quiet=args.quiet) as bar:
+        result = simulate(scenario, progress=bar.to)
+    text = scenario.dumps()
+    save_timeseries(out, result.columns, args.format, metrics=result.metrics, scenario=text)
+    write_json(out / "metrics.json", result.metrics)
+    write_text(out / "scenario.toml", text)
+    if not args.no_plots:
+        from .plots import run_figures
+
+        run_figures(result, out)
+    _report_run(result, out, quiet=args.quiet)
+    return EXIT_DIVERGED if result.diverged else EXIT_OK
+
+
+def _report_run(result, out: Path, *, quiet: bool):
+    m = result.metrics
+    if result.diverged:
+        print(f"usvtrack: warning: {result.message}", file=sys.stderr)
+    if quiet:
+        return
+    settle = ", ".join(f"{k}: {'never' if v is None else f'{v:.4g} s'}" for k, v in m["settling_time"].items())
+    print(f"{result.scenario.label()}: {result.status}, {m['steps']} steps in {m['wall_time_s']:.3g} s "
+          f"({m['steps_per_second']:.3g} steps/s)")
+    print(f"  settling time (max |e_i| < eps): {settle}")
+    if "observer_settling_time" in m:
+        obs = ", ".join(f"{k}: {'never' if v is None else f'{v:.4g} s'}"
+                        for k, v in m["observer_settling_time"].items())
+        print(f"  observer settling (||Θ - Θ̂||∞ < eps): {obs}")
+    print(f"  written to {out}/")
+
+
+def cmd_list(args) -> int:
+    from .scenario import SECTIONS
+    from .config import Registry
+    from .model import PARAMETER_SETS
+    from .sim.integrators import METHODS
+
+    for section, reg in SECTIONS.items():
+        if not isinstance(reg, Registry):
+            if args.options:
+                print(f"[{section}]")
+                _print_options(reg)
+            continue
+        print(f"{section}s ({reg.kind_key} = ...):")
+        for kind in reg.kinds():
+            cls = reg.get(kind)
+            print(f"  {kind:14s} {cls.summary}")
+            if args.options:
+                _print_options(cls, indent="      ")
+    print("parameter sets (vessel.params = ...):")
+    for name in PARAMETER_SETS:
+        print(f"  {name}")
+    print("integration methods (simulation.method = ...):")
+    for name, tab in METHODS.items():
+        print(f"  {name:14s} {tab.doc} (order {tab.order})")
+    return EXIT_OK
+
+
+def _print_options(cls, indent: str = "  "):
+    import dataclasses
+
+    from .config import Component
+
+    for f in cls.options():
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        if isinstance(default, Component):
+            default = default.to_table()
+        unit = f" [{f.metadata['unit']}]" if f.metadata.get("unit") else ""
+        spec = f" ({f.metadata['spec']})" if f.metadata.get("spec") else ""
+        print(f"{indent}{f.name} = {default!r}{unit}: {f.metadata.get('doc', '')}{spec}")
+
+
+def cmd_reproduce(args) -> int:
+    from .paper import reproduce
+
+    only = [s.strip() for s in args.only.split(",") if s.strip()] if args.only else None
+    summary = reproduce(_out_dir(args.out), only=only, jobs=args.jobs, quiet=args.quiet)
+    if not args.quiet:
+        print(summary)
+    return EXIT_OK
+
+
+def cmd_sweep(args) -> int:
+    from .sweep import run_sweep
+
+    summary = run_sweep(args.sweep, _out_dir(args.out), workers=args.workers,
+                        scheduler=args.scheduler, quiet=args.quiet, batch=args.batch)
+    if not args.quiet:
+        print(summary)
+    return EXIT_OK
+
+
+def cmd_report(args) -> int:
+    from .sweep.report import write_report
+
+    paths = write_report(Path(args.dir))
+    if not args.quiet:
+        for p in paths:
+            print(f"  {p}")
+    return EXIT_OK
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="usvtrack",
+        description="Trajectory-tracking control of unmanned surface vehicles (Cybership II): "
+                    "simulate scenarios, reproduce Zhai et al. (2024), run Monte-Carlo sweeps.")
+    parser.add_argument("--version", action="version", version=f"usvtrack {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("run", help="simulate one scenario file",
+                       description="Simulate a scenario (TOML) and write timeseries, metrics.json, "
+                                   "the resolved scenario.toml and plots into DIR.")
+    p.add_argument("scenario", help="scenario file (TOML)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--no-plots", action="store_true", help="do not draw figures")
+    p.add_argument("--format", type=_formats, default=("csv", "mat"), metavar="FMT[,FMT]",
+                   help="time-series formats: csv, mat, parquet (default: csv,mat)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("reproduce", help="reproduce the paper's Figures 2-9, metrics and claims",
+                       description="Run the scenario x controller matrix of the paper (SPEC §3.4) "
+                                   "and write Figures 2-9 (PNG, PDF), metrics.csv and claims.md.")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p.add_argument("--only", metavar="FIG[,FIG]", help="only these figures, e.g. 2,4b,6 (or fig6a)")
+    p.add_argument("--jobs", type=_positive_int, default=None, metavar="N",
+                   help="parallel processes (default: all cores)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("sweep", help="run a Monte-Carlo / grid sweep",
+                       description="Run every sample of a sweep file into a crash-safe store in DIR; "
+                                   "rerunning the same command resumes.")
+    p.add_argument("sweep", help="sweep file (TOML)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output directory (the store)")
+    p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+                   help="local threads, or Dask tasks in flight (default: all cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--batch", type=_positive_int, default=None, metavar="N",
+                   help="runs per batch between checkpoints (default: automatic)")
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("report", help="figures and tables from a sweep directory",
+                       description="Write report.md, report.html (self-contained) and PNG figures "
+                                   "from the results store of a sweep.")
+    p.add_argument("dir", help="sweep output directory")
+    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("list", help="list vessels, parameter sets, references, disturbances, "
+                                    "controllers, observers and methods")
+    p.add_argument("--options", action="store_true", help="also every option with default and unit")
+    p.set_defaults(func=cmd_list)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_USAGE
+    try:
+        code = args.func(args)
+    except UsvtrackError as err:
+        print(f"usvtrack: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("usvtrack: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    return code
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
