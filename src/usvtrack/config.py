@@ -21,7 +21,7 @@ import typing
 from collections.abc import Callable, Mapping
 from typing import Any, ClassVar, Literal
 
-from .errors import ConfigError, UnknownComponentError, did_you_mean
+from .errors import ConfigError, UnknownComponentError, UnknownFieldError, did_you_mean
 
 #: A 3-vector (one value per axis x, y, psi or surge, sway, yaw). A scalar is broadcast.
 Vec3 = tuple[float, float, float]
@@ -231,10 +231,8 @@ class Component:
         names = [f.name for f in dataclasses.fields(cls)]
         for key in table:
             if key not in names:
-                where = f"{cls.kind!r} " if cls.kind else ""
-                allowed = ", ".join(names) if names else "none"
-                raise ConfigError(key, table[key], f"unknown option of {where}{cls.__name__}"
-                                  f"{did_you_mean(key, names)} (options: {allowed})")
+                what = f"option of {cls.kind!r}" if cls.kind else f"option of [{cls.__name__}]"
+                raise UnknownFieldError.make(key, table[key], names, what)
         return cls(**dict(table))
 
     def to_table(self) -> dict[str, Any]:

@@ -51,6 +51,16 @@ class UnknownComponentError(ConfigError):
         return cls(field, value, f"unknown {what}{did_you_mean(value, known)} (allowed: {', '.join(known)})")
 
 
+class UnknownFieldError(ConfigError):
+    """A key (option, table or coefficient name) that does not exist where it is used."""
+
+    @classmethod
+    def make(cls, field: str, value, known: Iterable[str], what: str) -> "UnknownFieldError":
+        known = list(known)
+        return cls(field, value, f"unknown {what}{did_you_mean(field.rsplit('.', 1)[-1], known)} "
+                                 f"({'options' if what.startswith('option') else 'allowed'}: {', '.join(known) or 'none'})")
+
+
 class IncompatibleComponentsError(UsvtrackError):
     """Two components of a scenario that cannot be used together."""
 

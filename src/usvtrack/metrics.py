@@ -147,6 +147,12 @@ def summarize(acc: np.ndarray, spec: MetricsSpec, h: float, *, observer: bool, d
     return out
 
 
+def initial_error(scenario) -> dict:
+    """e(0) = eta(0) - eta_d(0) per axis and its 2-norm (m and rad mixed, as in SPEC §9.2)."""
+    e = np.asarray(scenario.initial.eta) - scenario.reference.evaluate([0.0])[0][0]
+    return {**{a: float(v) for a, v in zip(AXES, e)}, "norm": float(np.linalg.norm(e))}
+
+
 def flatten(metrics: dict, sep: str = "_") -> dict:
     """Nested keys joined by ``sep``: ``{"settling_time": {"0.01": 1}}`` -> ``{"settling_time_0.01": 1}``."""
     out = {}

@@ -20,7 +20,7 @@ import numpy as np
 
 from ._jit import kernel, python
 from .config import Component, Registry, Vec3, option
-from .errors import ConfigError, UnknownComponentError
+from .errors import ConfigError, UnknownFieldError
 
 VESSELS = Registry("vessel", "vessel model", kind_key="model", default="cybership2")
 
@@ -99,8 +99,8 @@ class Cybership2(Component):
     def check(self):
         for name in self.overrides:
             if name not in COEFFICIENTS:
-                raise UnknownComponentError.make(f"overrides.{name}", self.overrides[name],
-                                                 COEFFICIENTS, "model coefficient")
+                raise UnknownFieldError.make(f"overrides.{name}", self.overrides[name],
+                                             COEFFICIENTS, "model coefficient")
         eig = np.linalg.eigvalsh(0.5 * (self.mass_matrix() + self.mass_matrix().T))
         if eig.min() <= 0.0:
             raise ConfigError("overrides", self.overrides,

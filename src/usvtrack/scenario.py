@@ -19,7 +19,7 @@ from typing import Any, ClassVar
 from .config import Component, Registry, Vec3, option
 from .control import CONTROLLERS, Controller
 from .disturbances import DISTURBANCES, Disturbance, NoDisturbance
-from .errors import ConfigError, ScenarioFileError, did_you_mean
+from .errors import ConfigError, ScenarioFileError, UnknownFieldError
 from .metrics import MetricsSpec
 from .model import VESSELS, Cybership2
 from .observe import OBSERVERS, NoObserver, Observer
@@ -117,8 +117,7 @@ class Scenario:
         known = [*SECTIONS, *_TEXT_KEYS]
         for key in data:
             if key not in known:
-                raise ConfigError(key, data[key], f"unknown scenario table{did_you_mean(key, known)} "
-                                  f"(tables: {', '.join(SECTIONS)}; keys: name, description)")
+                raise UnknownFieldError.make(key, data[key], known, "scenario table or key")
         kwargs = {}
         for section, reg in SECTIONS.items():
             table = data.get(section)
@@ -179,7 +178,7 @@ def apply_changes(data: Mapping[str, Any], changes: Mapping[str, Any]) -> dict[s
             if child is None:
                 child = node[key] = {}
             if not isinstance(child, dict):
-                raise ConfigError(".".join(keys[:i + 1]), child, "is not a table")
+                raise UnknownFieldError(".".join(keys[:i + 1]), child, f"is not a table, so {path!r} is not a field")
             node = child
         last = keys[-1]
         if isinstance(value, Mapping) and isinstance(node.get(last), dict):

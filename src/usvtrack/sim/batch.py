@@ -17,7 +17,7 @@ import numpy as np
 from numba import prange, types
 
 from .._jit import LAW_T, OBS_T, ZDOT_T, compiled, entry, float64, int64
-from ..metrics import summarize
+from ..metrics import initial_error, summarize
 from ..observe import NoObserver
 from . import kernel as K
 from .simulate import _divergence_message, prepare
@@ -128,6 +128,7 @@ def _run_group(group: list["Scenario"], kernel) -> list[dict]:
         message = _divergence_message(code, step, bad, p.state_labels, p.h, sc.simulation.max_state) if diverged else ""
         m = summarize(ACC[r], sc.metrics, p.h, observer=not isinstance(sc.observer, NoObserver),
                       diverged=diverged)
+        m["initial_error"] = initial_error(sc)
         m |= {"diverged": diverged, "status": "diverged" if diverged else "ok", "message": message,
               "steps": int(steps), "wall_time_s": wall,
               "steps_per_second": steps / wall if wall > 0 else float("nan")}

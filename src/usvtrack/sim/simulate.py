@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._jit import LAW_SIG, OBS_SIG, ZDOT_SIG, compiled
-from ..metrics import summarize
+from ..metrics import initial_error, summarize
 from ..model import body_velocity
 from ..observe import NoObserver
 from . import kernel as K
@@ -173,6 +173,7 @@ def simulate(scenario: Scenario, *, progress: Callable[[int, int], None] | None 
     columns = assemble(log[:row], p)
     metrics = summarize(acc, scenario.metrics, p.h, observer=not isinstance(scenario.observer, NoObserver),
                         diverged=diverged)
+    metrics["initial_error"] = initial_error(scenario)
     metrics |= {"diverged": diverged, "status": "diverged" if diverged else "ok", "message": message,
                 "steps": int(k), "wall_time_s": wall,
                 "steps_per_second": k / wall if wall > 0 else float("nan")}
