@@ -94,7 +94,7 @@ class Cybership2(Component):
     actuation: Literal["full", "underactuated"] = option(
         "full", "'underactuated' sets tau_v = 0 after the control law", spec="§2.3")
     tau_max: Vec3 = option((math.inf,) * 3, "per-axis saturation |tau_i| <= tau_max_i (inf: none)",
-                           unit="N, N, N·m", gt=0.0, finite=False)
+                           unit="N, N, N·m", gt=0.0, finite=False, spec="§2.3")
 
     def check(self):
         for name in self.overrides:

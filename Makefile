@@ -1,0 +1,38 @@
+# Two commands do everything on a fresh machine (Python >= 3.11):
+#   make reproduce   installs usvtrack into .venv and reproduces the paper into results/paper/
+#   make test        installs the test extras into .venv and runs the test suite
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+OUT    ?= results/paper
+
+.PHONY: reproduce test bench sweep clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+$(VENV)/.installed: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e .
+	touch $@
+
+$(VENV)/.installed-test: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e ".[test]"
+	touch $(VENV)/.installed $@
+
+reproduce: $(VENV)/.installed
+	$(BIN)/usvtrack reproduce --out $(OUT)
+
+test: $(VENV)/.installed-test
+	$(BIN)/python -m pytest -q
+
+bench: $(VENV)/.installed-test
+	$(BIN)/python benchmarks/bench_closed_loop.py
+	$(BIN)/python benchmarks/bench_reproduce.py
+
+sweep: $(VENV)/.installed
+	$(BIN)/usvtrack sweep scenarios/sweeps/predefined_time.toml --out results/predefined_time
+	$(BIN)/usvtrack report results/predefined_time
+
+clean:
+	rm -rf results $(VENV)
