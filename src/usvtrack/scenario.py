@@ -170,7 +170,14 @@ class Scenario:
 def apply_changes(data: Mapping[str, Any], changes: Mapping[str, Any]) -> dict[str, Any]:
     """Copy of a scenario dictionary with ``changes`` (dotted path -> value) applied."""
     out = copy.deepcopy(dict(data))
-    for path, value in changes.items():
+    # a new kind replaces its table (the old kind's options do not apply), so it goes first
+    kind_paths = {f"{s}.{reg.kind_key}" for s, reg in SECTIONS.items() if isinstance(reg, Registry)}
+    for path, value in sorted(changes.items(), key=lambda item: item[0] not in kind_paths):
+        if path in kind_paths:
+            section, key = path.split(".")
+            if not isinstance(out.get(section), dict) or out[section].get(key) != value:
+                out[section] = {key: copy.deepcopy(value)}
+            continue
         keys = path.split(".")
         node = out
         for i, key in enumerate(keys[:-1]):

@@ -67,10 +67,19 @@ def _batches(spec: SweepSpec, todo: list[int], threads: int, size: int | None) -
 def run_sweep(path, out: Path, *, workers: int | None = None, scheduler: str | None = None,
               quiet: bool = False, batch: int | None = None) -> str:
     """Run (or resume) the sweep file ``path`` into directory ``out``; return a summary."""
-    from ..cli import Progress
-
     spec = load_sweep(path)
     out = Path(out)
+    client = _connect(scheduler) if scheduler else None   # before anything is written
+    try:
+        return _run(spec, out, client, workers, quiet, batch)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _run(spec: SweepSpec, out: Path, client, workers, quiet, batch) -> str:
+    from ..cli import Progress
+
     info = {"name": spec.name, "description": spec.description, "n_runs": len(spec.runs),
             "fields": list(spec.fields), "variants": [v.name for v in spec.variants],
             "seed": spec.seed, "n": spec.n, "sweep_file": str(spec.path) if spec.path else ""}
@@ -85,8 +94,8 @@ def run_sweep(path, out: Path, *, workers: int | None = None, scheduler: str | N
         with Progress(len(spec.runs), spec.name, "run", quiet=quiet) as bar:
             bar.to(len(done))
             try:
-                if scheduler:
-                    steps = _run_dask(spec, todo, store, bar, scheduler, workers, batch)
+                if client is not None:
+                    steps = _run_dask(spec, todo, store, bar, client, workers, batch)
                 else:
                     for chunk in _batches(spec, todo, threads, batch):
                         records = compute_batch(spec, chunk, threads)
@@ -113,27 +122,32 @@ def run_sweep(path, out: Path, *, workers: int | None = None, scheduler: str | N
             + ", ".join(str(p) for p in paths) + f"\n  report: usvtrack report {out}")
 
 
-def _run_dask(spec, todo, store, bar, address, workers, batch) -> int:
+def _connect(address: str):
     try:
-        from distributed import Client, as_completed
+        from distributed import Client
     except ImportError:
         raise UsvtrackError("--scheduler needs Dask: pip install 'usvtrack[dask]'") from None
     try:
-        client = Client(address, timeout="20s")
-    except (OSError, TimeoutError) as err:
+        return Client(address, timeout="20s")
+    except (OSError, TimeoutError, ValueError) as err:
         raise UsvtrackError(f"--scheduler {address}: cannot connect ({err})") from None
+
+
+def _run_dask(spec, todo, store, bar, client, workers, batch) -> int:
+    from distributed import as_completed
+
     steps = 0
+    nthreads = sum(client.nthreads().values()) or 1
+    size = batch or max(1, min(64, len(todo) // (4 * nthreads) or 1))
+    queue = iter([todo[i:i + size] for i in range(0, len(todo), size)])
+    spec_future = client.scatter(spec, broadcast=True)
+    pending = as_completed()
+    submit = lambda chunk: pending.add(client.submit(compute_batch, spec_future, chunk, 1, pure=False))  # noqa: E731
+    for _ in range(workers or 2 * nthreads):
+        chunk = next(queue, None)
+        if chunk is not None:
+            submit(chunk)
     try:
-        nthreads = sum(client.nthreads().values()) or 1
-        size = batch or max(1, min(64, len(todo) // (4 * nthreads) or 1))
-        chunks = [todo[i:i + size] for i in range(0, len(todo), size)]
-        in_flight = workers or 2 * nthreads
-        spec_future = client.scatter(spec, broadcast=True)
-        pending = as_completed()
-        queue = iter(chunks)
-        for chunk in [next(queue, None) for _ in range(in_flight)]:
-            if chunk is not None:
-                pending.add(client.submit(compute_batch, spec_future, chunk, 1, pure=False))
         for fut in pending:
             records = fut.result()
             store.add(records)
@@ -141,7 +155,8 @@ def _run_dask(spec, todo, store, bar, address, workers, batch) -> int:
             bar.add(len(records))
             chunk = next(queue, None)
             if chunk is not None:
-                pending.add(client.submit(compute_batch, spec_future, chunk, 1, pure=False))
-    finally:
-        client.close()
+                submit(chunk)
+    except BaseException:
+        client.cancel(list(pending.futures))
+        raise
     return steps

@@ -64,7 +64,7 @@ class Distribution:
             x = rng.normal(a, b)
         else:  # loguniform
             x = np.exp(rng.uniform(np.log(a), np.log(b)))
-        return x.tolist() if x.ndim else float(x)
+        return np.asarray(x).tolist() if np.ndim(x) else float(x)
 
 
 @dataclass(frozen=True)
@@ -111,7 +111,8 @@ class SweepSpec:
         """Hash of everything that determines the runs (not of comments or formatting)."""
         canon = {"base": self.base, "seed": self.seed, "n": self.n,
                  "samples": [[d.path, d.kind, d.a, d.b] for d in self.samples],
-                 "grid": self.grid, "variants": [[v.name, v.changes] for v in self.variants]}
+                 "grid": [[p, v] for p, v in self.grid.items()],   # order matters: it numbers the runs
+                 "variants": [[v.name, v.changes] for v in self.variants]}
         text = json.dumps(canon, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()
 

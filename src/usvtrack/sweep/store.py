@@ -64,11 +64,15 @@ class Store:
         if fingerprint is None and not self.path.exists():
             raise UsvtrackError(f"{self.directory}: no sweep results here (no {DB_NAME})")
         self.directory.mkdir(parents=True, exist_ok=True)
-        self.db = sqlite3.connect(self.path, timeout=30.0)
-        self.db.execute("PRAGMA journal_mode=WAL")
-        self.db.execute("PRAGMA synchronous=NORMAL")
-        self.db.executescript(SCHEMA)
-        stored = self.meta().get("fingerprint")
+        try:
+            self.db = sqlite3.connect(self.path, timeout=30.0)
+            self.db.execute("PRAGMA journal_mode=WAL")
+            self.db.execute("PRAGMA synchronous=NORMAL")
+            self.db.executescript(SCHEMA)
+            stored = self.meta().get("fingerprint")
+        except sqlite3.DatabaseError as err:
+            raise UsvtrackError(f"{self.path}: not a usvtrack results store ({err}); use another "
+                                f"--out directory or delete the file") from None
         if fingerprint is not None:
             if stored is None:
                 with self.db:

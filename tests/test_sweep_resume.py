@@ -1,0 +1,204 @@
+"""Crash safety of ``usvtrack sweep``: a sweep killed with SIGKILL or interrupted with SIGINT
+(Ctrl-C) keeps the runs of its finished batches, and rerunning the same command completes it with
+the results of an uninterrupted run, every run recorded exactly once."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import re
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from usvtrack.cli import main
+
+pytestmark = pytest.mark.skipif(os.name != "posix", reason="needs POSIX signals")
+
+#: Columns / metrics that depend on the machine's speed, not on the simulation.
+TIMING = ("wall_time_s", "steps_per_second")
+
+N_SAMPLES = 200
+SWEEP = f"""\
+name = "resume"
+seed = 99
+n = {N_SAMPLES}
+
+[base]
+reference = {{ kind = "ellipse" }}
+disturbance = {{ kind = "tv2" }}
+controller = {{ kind = "ptc_fttcs" }}
+observer = {{ kind = "ptc_smo" }}
+simulation = {{ t_end = 1.0, dt = 1e-4 }}
+
+[sample."initial.eta"]
+kind = "uniform"
+low = [-2.0, -2.0, -1.0]
+high = [2.0, 2.0, 1.0]
+
+[[variant]]
+name = "PTC-FTTCS"
+
+[[variant]]
+name = "ISMC"
+controller = {{ kind = "ismc" }}
+observer = {{ kind = "none" }}
+"""
+N_RUNS = 2 * N_SAMPLES
+#: Small batches: many transactions, prompt reaction to signals.
+ARGS = ("--batch", "2", "--workers", "1", "-q")
+
+
+def command(path: Path, out: Path) -> list[str]:
+    return [sys.executable, "-m", "usvtrack", "sweep", str(path), "--out", str(out), *ARGS]
+
+
+def count_ro(db: Path) -> int | None:
+    """Runs in the store, read-only; None while the store does not exist or is locked."""
+    if not db.exists():
+        return None
+    try:
+        con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=0.5)
+    except sqlite3.OperationalError:
+        return None
+    try:
+        return con.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
+    except sqlite3.OperationalError:  # database is locked, no such table (yet), ...
+        return None
+    finally:
+        con.close()
+
+
+def start_and_wait(path: Path, out: Path, at_least: int, timeout: float = 120.0) -> tuple[subprocess.Popen, int]:
+    """Start the sweep as a subprocess; return once its store holds >= ``at_least`` runs (and
+    fewer than all)."""
+    proc = subprocess.Popen(command(path, out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=path.parent)
+    db = out / "runs.sqlite"
+    deadline = time.monotonic() + timeout
+    try:
+        while True:
+            n = count_ro(db)
+            if n is not None and n >= at_least:
+                assert n < N_RUNS, "the sweep finished before it could be interrupted; make it longer"
+                return proc, n
+            if proc.poll() is not None:
+                out_text, err_text = proc.communicate()
+                pytest.fail(f"sweep ended (rc {proc.returncode}) before it was interrupted:\n{out_text}\n{err_text}")
+            if time.monotonic() > deadline:
+                pytest.fail(f"the store did not reach {at_least} runs in {timeout} s (has {n})")
+            time.sleep(0.01)
+    except BaseException:
+        proc.kill()
+        proc.wait()
+        raise
+
+
+def store_records(out: Path) -> dict[int, tuple]:
+    """idx -> (sample, variant, grid, status, message, values, metrics without timing), read-only."""
+    con = sqlite3.connect(f"file:{out / 'runs.sqlite'}?mode=ro", uri=True)
+    try:
+        assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+        rows = con.execute('SELECT idx, sample, variant, grid, status, message, "values", metrics FROM runs').fetchall()
+        dup = con.execute("SELECT idx, COUNT(*) FROM runs GROUP BY idx HAVING COUNT(*) > 1").fetchall()
+    finally:
+        con.close()
+    assert dup == []
+    out_map = {}
+    for idx, sample, variant, grid, status, message, values, metrics in rows:
+        m = {k: v for k, v in json.loads(metrics).items() if k not in TIMING}
+        out_map[idx] = (sample, variant, grid, status, message, json.loads(values), m)
+    assert len(out_map) == len(rows)
+    return out_map
+
+
+def comparable_csv(path: Path) -> tuple[list[str], list[dict]]:
+    with open(path, newline="", encoding="utf-8") as fh:
+        reader = csv.DictReader(fh)
+        rows = [{k: v for k, v in r.items() if k not in TIMING} for r in reader]
+        header = [c for c in reader.fieldnames or [] if c not in TIMING]
+    return header, rows
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """The sweep file and an uninterrupted run of it (same options, in this process)."""
+    d = tmp_path_factory.mktemp("resume")
+    path = d / "resume.toml"
+    path.write_text(SWEEP, encoding="utf-8")
+    out = d / "reference"
+    assert main(["sweep", str(path), "--out", str(out), *ARGS]) == 0
+    header, rows = comparable_csv(out / "runs.csv")
+    assert len(rows) == N_RUNS
+    assert [int(r["index"]) for r in rows] == list(range(N_RUNS))
+    assert all(r["status"] == "ok" for r in rows)
+    return path, out, (header, rows), store_records(out)
+
+
+def assert_complete_and_equal(out: Path, reference):
+    _, ref_out, ref_csv, ref_records = reference
+    header, rows = comparable_csv(out / "runs.csv")
+    indices = [int(r["index"]) for r in rows]
+    assert sorted(indices) == list(range(N_RUNS)) and len(set(indices)) == N_RUNS
+    assert (header, rows) == ref_csv
+    assert store_records(out) == ref_records
+
+
+def test_sigkill_then_resume(reference, tmp_path):
+    path = reference[0]
+    out = tmp_path / "killed"
+    proc, _ = start_and_wait(path, out, at_least=40)
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate(timeout=60)
+    assert proc.returncode == -signal.SIGKILL
+
+    partial = store_records(out)
+    assert 0 < len(partial) < N_RUNS
+    # what was recorded is exactly what the uninterrupted run computed
+    ref_records = reference[3]
+    assert {i: ref_records[i] for i in partial} == partial
+    assert not (out / "runs.csv").exists()  # the exports are written at the end only
+
+    done = subprocess.run(command(path, out), capture_output=True, text=True, timeout=300, cwd=path.parent)
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr
+    assert_complete_and_equal(out, reference)
+
+    # a second rerun is a no-op
+    again = subprocess.run(command(path, out), capture_output=True, text=True, timeout=300, cwd=path.parent)
+    assert again.returncode == 0, again.stderr
+    assert_complete_and_equal(out, reference)
+
+
+def test_sigint_reports_and_resumes(reference, tmp_path):
+    path = reference[0]
+    out = tmp_path / "interrupted"
+    proc, _ = start_and_wait(path, out, at_least=40)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, (stdout, stderr)
+    assert "Traceback" not in stderr and "Traceback" not in stdout
+    text = stdout + stderr
+    m = re.search(r"(\d+) of (\d+) runs are recorded", text)
+    assert m, text
+    recorded, total = int(m.group(1)), int(m.group(2))
+    assert total == N_RUNS
+    assert 0 < recorded < N_RUNS
+    assert "rerun" in text and "resume" in text
+    assert str(out) in text
+
+    # the store is consistent: what the message says, every record as in the uninterrupted run
+    partial = store_records(out)
+    assert len(partial) == recorded
+    ref_records = reference[3]
+    assert {i: ref_records[i] for i in partial} == partial
+
+    done = subprocess.run(command(path, out), capture_output=True, text=True, timeout=300, cwd=path.parent)
+    assert done.returncode == 0, done.stderr
+    assert_complete_and_equal(out, reference)
