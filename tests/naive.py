@@ -165,6 +165,9 @@ def disturbance(kind: str, t: float, offset_form: str = "minus2", third_has_t: b
     return np.array([captioned(a, w * t), b * math.cos(w * t), captioned(3.0, third_arg)])
 
 
+#: Aliases: simulate_naive's arguments ``reference`` and ``disturbance`` shadow the functions.
+_reference, _disturbance = reference, disturbance
+
 # ---------------------------------------------------------------------------------------------
 # Controllers and observer
 
@@ -199,38 +202,125 @@ def _surface(e1, e2, rho, td2, xi_b):
 
 
 def ptc_law(model: Model, eta, nu, ref, theta_hat, Td2=0.05, xi_b=0.06, xi_d=0.06,
-            delta_rho=1e-3, compensate=True):
-    """PTC-FTTCS (E30, E34, E35, E37, E38): returns (τ, s_p, ρ)."""
+            delta_rho=1e-3, compensate=True, sp_derivative="paper", rho_switch="paper",
+            rho=0.5, rho_switched=1.0, input_matrix_order="R_Minv"):
+    """PTC-FTTCS (E30, E34–E38): returns (τ, s_p, ρ)."""
     eta_d, deta_d, ddeta_d = ref
     Rp = R(eta[2])
     e1 = eta - eta_d                                          # E30
     e2 = Rp @ nu - deta_d
-    rho = np.full(3, 0.5)
+    rho = np.full(3, float(rho))
     s, k = _surface(e1, e2, rho, Td2, xi_b)                   # E34
-    switch = (s != 0.0) & (np.abs(e1) < delta_rho)            # E38 (on ε₁)
-    if switch.any():
-        rho = np.where(switch, 1.0, 0.5)
-        s, k = _surface(e1, e2, rho, Td2, xi_b)
+    if rho_switch == "paper":
+        switch = (s != 0.0) & (np.abs(e1) < delta_rho)        # E38 (on ε₁)
+        if switch.any():
+            rho = np.where(switch, rho_switched, rho)
+            s, k = _surface(e1, e2, rho, Td2, xi_b)
     a = np.abs(e1)
     G = (1.0 - rho) * np.maximum(a, 1e-12) ** (-rho) + (1.0 + rho) * a ** rho   # E35 bracket
+    if sp_derivative == "exact":                              # E36 inside the layer
+        G = np.where(a <= xi_b, ((2 - rho) * a ** (1 - rho) + (2 + rho) * a ** (1 + rho)) / xi_b, G)
     sa = np.abs(s)
     sat_s = sat(s, xi_b)
     w = (ddeta_d - (theta_hat if compensate else 0.0) - k * G * e2
          - k * (sa ** (1.0 - rho) + sa ** (1.0 + rho)) * sat_s - xi_d * sat_s)   # E37
-    return model.M @ (Rp.T @ w), s, rho                       # B⁻¹ = M Rᵀ
+    if input_matrix_order == "R_Minv":
+        return model.M @ (Rp.T @ w), s, rho                   # B⁻¹ = M Rᵀ
+    return Rp.T @ (model.M @ w), s, rho                       # B⁻¹ = Rᵀ M
+
+
+def smo_gains(gamma=2.0, k=1.0, Td1=1.0, reading="literal"):
+    """(α₁, α₂, α₃) of E29."""
+    if reading == "literal":
+        return 8 * gamma, gamma, 6.9 * gamma / ((gamma - k) * Td1)
+    return math.sqrt(8 * gamma), gamma, 6.9 * math.sqrt(gamma) / ((math.sqrt(gamma) - math.sqrt(k)) * Td1)
 
 
 def smo_rhs(model: Model, eta, nu, x2_hat, theta_hat, tau, alpha1=SMO["alpha1"],
-            alpha2=SMO["alpha2"], alpha3=SMO["alpha3"], beta1=SMO["beta1"], beta2=SMO["beta2"]):
-    """PTC-SMO, tanh form (E26, E28) with B = R M⁻¹: returns (dx̂₂/dt, dΘ̂/dt)."""
+            alpha2=SMO["alpha2"], alpha3=SMO["alpha3"], beta1=SMO["beta1"], beta2=SMO["beta2"],
+            slope1=None, third="paper", form="tanh", input_matrix_order="R_Minv"):
+    """PTC-SMO (E26–E28) with B = R M⁻¹ (or M⁻¹ R): returns (dx̂₂/dt, dΘ̂/dt).
+
+    ``form="tanh"`` is E28 (``slope1``: the tanh slope in dx̂₂/dt, default β₂); ``"sign"`` is
+    E27. ``third="ured"`` replaces the last term by 3 α₃⁴ |e| e.
+    """
     Rp = R(eta[2])
     e = Rp @ nu - x2_hat                                      # E26
     ae = np.abs(e)
-    th = np.tanh(beta2 * e)
     a3sq = alpha3 * alpha3
-    dx2 = Rp @ (model.Minv @ tau) + theta_hat + alpha1 * (ae ** 0.5 + a3sq * ae ** 1.5) * th
-    dth = alpha2 * (beta1 * th + 4.0 * a3sq * e + 3.0 * a3sq * beta1 * ae ** 1.5 * th)
+    if form == "tanh":
+        th = np.tanh(beta2 * e)
+        s1 = th if slope1 is None else np.tanh(slope1 * e)
+        g = beta1
+    else:
+        th = s1 = np.sign(e)
+        g = 1.0
+    b_tau = Rp @ (model.Minv @ tau) if input_matrix_order == "R_Minv" else model.Minv @ (Rp @ tau)
+    dx2 = b_tau + theta_hat + alpha1 * (ae ** 0.5 + a3sq * ae ** 1.5) * s1
+    third_term = 3.0 * a3sq * a3sq * ae * e if third == "ured" else 3.0 * a3sq * g * ae ** 1.5 * th
+    dth = alpha2 * (g * th + 4.0 * a3sq * e + third_term)
     return dx2, dth
+
+
+def sig(x, a):
+    """sig^a(x) = |x|^a sign(x) (E0)."""
+    return np.abs(x) ** a * np.sign(x)
+
+
+def f_weight(e, xi_f=0.06, d_lo=0.01, d_hi=0.35):
+    """f(e) of E20 for |e| = e >= 0 (element-wise)."""
+    return np.where(e > d_hi, xi_f * (d_hi / np.maximum(e, d_hi)) ** 2,
+                    np.where(e > d_lo, xi_f, xi_f * (e / d_lo) ** 2))
+
+
+def sliding_mode_law(model: Model, eta, nu, ref, z, *, terminal=True, surface="damped",
+                     lambda0=1.0, lambda1=0.07, lambda2=0.03, q=3, p=5, epsilon=15.0, k_f=450.0,
+                     alpha=0.6, beta=0.15, xi_f=0.06, delta_lo=0.01, delta_hi=0.35,
+                     reaching="fitsmc", f_scope="componentwise", switch_width=0.0):
+    """FITSMC (E17–E21; ``terminal=True``) or ISMC (E22–E23; ``terminal=False``, ``reaching``
+    "classical" or "fitsmc"). ``z = [∫e, ∫sig^{q/p}(e)]`` (6) or ``[∫e]`` (3). Returns (τ, s)."""
+    eta_d, deta_d, ddeta_d = ref
+    Rp = R(eta[2])
+    deta = Rp @ nu
+    e, de = eta - eta_d, deta - deta_d
+    lam0 = lambda0 if surface == "damped" else 0.0
+    lam2, qp = (lambda2, q / p) if terminal else (0.0, 1.0)
+    int_e = z[0:3]
+    int_sig = z[3:6] if terminal else np.zeros(3)
+    if surface == "paper_as_printed":
+        s = e + lambda1 * int_e + lam2 * int_sig
+    else:
+        s = de + lam0 * e + lambda1 * int_e + lam2 * int_sig            # E17
+    sw = np.sign(s) if switch_width == 0.0 else np.tanh(s / switch_width)
+    if f_scope == "norm":
+        ea, da = np.full(3, np.linalg.norm(e)), np.full(3, np.linalg.norm(de))
+    else:
+        ea, da = np.abs(e), np.abs(de)
+    if reaching == "fitsmc":                                             # E19, E20
+        reach = (-epsilon * (s * s + f_weight(ea, xi_f, delta_lo, delta_hi) * da * da) ** (alpha / 2) * sw
+                 - k_f * ea ** beta * s)
+    else:                                                                # E22
+        reach = -epsilon * sw - k_f * s
+    a = ddeta_d - lam0 * de - lambda1 * e - lam2 * sig(e, qp) + reach
+    tau = model.n(nu) + model.M @ (Rp.T @ (a - S(nu[2]) @ deta))         # E21 / E23
+    return tau, s
+
+
+def ftc_law(model: Model, eta, nu, ref, theta_hat, *, a=0.5, b=1.5, kappa1=1.0, kappa2=1.0,
+            p_f=0.5, g_f=1.5, c1=2.0, c2=2.0, c3=6.0, phi0=0.01, phi1=0.01, use_observer=False):
+    """FTC-FTTCS (E40–E42) with B⁻¹ = M Rᵀ. Returns (τ, s_f)."""
+    eta_d, deta_d, ddeta_d = ref
+    Rp = R(eta[2])
+    e1, e2 = eta - eta_d, Rp @ nu - deta_d
+    l1, l2 = (2 - a) * phi0 ** (a - 1), (a - 1) * phi0 ** (a - 2)
+    inside = np.abs(e1) <= phi0
+    phi = np.where(inside, l1 * e1 + l2 * sig(e1, 2.0), sig(e1, a))                    # E41
+    dphi = np.where(inside, l1 + 2 * l2 * np.abs(e1), a * np.maximum(np.abs(e1), phi0) ** (a - 1))
+    s = e2 + kappa1 * phi + kappa2 * sig(e1, b)                                          # E40
+    w = (ddeta_d - kappa1 * dphi * e2 - kappa2 * b * np.abs(e1) ** (b - 1) * e2
+         - c1 * sig(s, p_f) - c2 * sig(s, g_f) - c3 * np.tanh(s / phi1)
+         - (theta_hat if use_observer else 0.0))                                        # E42
+    return model.M @ (Rp.T @ w), s
 
 
 # ---------------------------------------------------------------------------------------------
@@ -268,6 +358,10 @@ def simulate_naive(controller: str = "pd", reference: str = "line", disturbance:
         with many sub-steps the result is the exact sampled-data (ZOH) solution.
     log_every : int
         Keep one sample every this many steps (the last step is always kept).
+    tau, eta0, nu0, params, heading_form
+        Open-loop control, initial state, parameter set, heading reading of §3.1.
+    ptc_options : dict
+        Keyword options of :func:`ptc_law` (Td2, xi_b, xi_d, delta_rho, sp_derivative, ...).
 
     Returns
     -------
@@ -276,8 +370,7 @@ def simulate_naive(controller: str = "pd", reference: str = "line", disturbance:
     """
     model = Model(params)
     ref_kind, dist_kind = reference, disturbance
-    ref_fn = globals()["reference"]
-    dist_fn = globals()["disturbance"]
+    ref_fn, dist_fn = _reference, _disturbance
     a, b, c = (np.array(v, dtype=float) for v in TABLEAUS[method])
     stages = b.size
     kp = np.broadcast_to(np.asarray(kp, dtype=float), (3,))

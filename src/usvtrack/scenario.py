@@ -217,6 +217,9 @@ def read_toml(path: str | Path) -> dict[str, Any]:
         raise ScenarioFileError(f"{path}: is a directory, not a TOML file") from None
     except OSError as err:
         raise ScenarioFileError(f"{path}: cannot read ({err.strerror})") from None
+    except UnicodeDecodeError as err:
+        raise ScenarioFileError(f"{path}: not a UTF-8 text file (byte {err.start}); TOML files "
+                                f"must be UTF-8") from None
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
