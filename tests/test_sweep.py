@@ -437,7 +437,9 @@ def test_changed_sweep_is_refused_and_unchanged_rerun_is_a_noop(tmp_path, capsys
     csv_bytes = (out / "runs.csv").read_bytes()
     parquet_bytes = (out / "runs.parquet").read_bytes()
     saved_sweep = (out / "sweep.toml").read_text(encoding="utf-8")
-    assert saved_sweep == path.read_text(encoding="utf-8")
+    # the copy is self-contained (base resolved inline) and describes the same sweep
+    assert "[base" in saved_sweep
+    assert load_sweep(out / "sweep.toml").fingerprint() == load_sweep(path).fingerprint()
     assert len(rows) == 6
     capsys.readouterr()
 
@@ -455,7 +457,9 @@ def test_changed_sweep_is_refused_and_unchanged_rerun_is_a_noop(tmp_path, capsys
     assert store_rows(out) == rows
     assert (out / "runs.csv").read_bytes() == csv_bytes
     saved_sweep = (out / "sweep.toml").read_text(encoding="utf-8")
-    assert saved_sweep == path.read_text(encoding="utf-8")
+    # the copy is self-contained (base resolved inline) and describes the same sweep
+    assert "[base" in saved_sweep
+    assert load_sweep(out / "sweep.toml").fingerprint() == load_sweep(path).fingerprint()
     capsys.readouterr()
 
     def refused(new_text: str | None = None, new_base: str | None = None):

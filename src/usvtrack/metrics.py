@@ -135,7 +135,7 @@ def summarize(acc: np.ndarray, spec: MetricsSpec, h: float, *, observer: bool, d
                           for j, thr in enumerate(spec.settling_thresholds)},
         "final_error": axes(acc[FINAL_E:FINAL_E + 3]),
         "peak_tau": taus(acc[PEAK_TAU:PEAK_TAU + 3]),
-        keys["peak_after"]: taus(acc[PEAK_TAU_AFTER:PEAK_TAU_AFTER + 3]),
+        keys["peak_after"]: taus(acc[PEAK_TAU_AFTER:PEAK_TAU_AFTER + 3]) if n else taus([math.nan] * 3),
         "control_effort": float(acc[EFFORT]),
         "tau_total_variation": taus(acc[TV:TV + 3]),
     }

@@ -12,10 +12,13 @@ import time
 from pathlib import Path
 
 from ..errors import UsvtrackError
-from ..io import write_text
+from ..io import dumps_toml, write_text
 from .export import write_exports
 from .spec import SweepSpec, load_sweep
 from .store import Record, Store
+
+SWEEP_COPY_HEADER = ("# The sweep whose results are in this directory, self-contained (base scenario resolved\n"
+                     "# inline). Written from {source}; `usvtrack sweep` with this file resumes it.\n")
 
 #: Target wall time of one local batch (s): long enough to amortise the call, short enough for
 #: Ctrl-C and checkpoints to be prompt.
@@ -82,10 +85,11 @@ def _run(spec: SweepSpec, out: Path, client, workers, quiet, batch) -> str:
 
     info = {"name": spec.name, "description": spec.description, "n_runs": len(spec.runs),
             "fields": list(spec.fields), "variants": [v.name for v in spec.variants],
-            "seed": spec.seed, "n": spec.n, "sweep_file": str(spec.path) if spec.path else ""}
+            "seed": spec.seed, "n": spec.n,
+            "sweep_file": str(Path(spec.path).resolve()) if spec.path else ""}
     with Store(out, spec.fingerprint(), info=info) as store:
-        if spec.path is not None:
-            write_text(out / "sweep.toml", Path(spec.path).read_text(encoding="utf-8"))
+        write_text(out / "sweep.toml", SWEEP_COPY_HEADER.format(source=spec.path or "a dictionary")
+                   + dumps_toml(spec.to_dict()))
         done = store.done()
         todo = [r.index for r in spec.runs if r.index not in done]
         threads = workers or os.cpu_count() or 1

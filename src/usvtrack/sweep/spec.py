@@ -116,6 +116,22 @@ class SweepSpec:
         text = json.dumps(canon, sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()
 
+    def to_dict(self) -> dict:
+        """The sweep as a self-contained sweep-file dictionary (the base scenario resolved inline);
+        loading it gives the same runs and fingerprint."""
+        keys = {"uniform": ("low", "high"), "normal": ("mean", "std"), "loguniform": ("low", "high")}
+        samples = {d.path: ({"kind": d.kind, "values": d.a} if d.kind == "choice" else
+                            {"kind": d.kind, keys[d.kind][0]: d.a, keys[d.kind][1]: d.b})
+                   for d in self.samples}
+        out = {"name": self.name, "description": self.description, "seed": self.seed, "n": self.n,
+               "base": self.base}
+        if samples:
+            out["sample"] = samples
+        if self.grid:
+            out["grid"] = self.grid
+        out["variant"] = [{"name": v.name, **v.changes} for v in self.variants]
+        return out
+
     def sample_values(self, i: int) -> dict:
         """Values of the random axes for sample ``i``."""
         rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(i,)))

@@ -65,10 +65,13 @@ class Store:
             raise UsvtrackError(f"{self.directory}: no sweep results here (no {DB_NAME})")
         self.directory.mkdir(parents=True, exist_ok=True)
         try:
-            self.db = sqlite3.connect(self.path, timeout=30.0)
-            self.db.execute("PRAGMA journal_mode=WAL")
-            self.db.execute("PRAGMA synchronous=NORMAL")
-            self.db.executescript(SCHEMA)
+            if fingerprint is None:   # reading only
+                self.db = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True, timeout=30.0)
+            else:
+                self.db = sqlite3.connect(self.path, timeout=30.0)
+                self.db.execute("PRAGMA journal_mode=WAL")
+                self.db.execute("PRAGMA synchronous=NORMAL")
+                self.db.executescript(SCHEMA)
             stored = self.meta().get("fingerprint")
         except sqlite3.DatabaseError as err:
             raise UsvtrackError(f"{self.path}: not a usvtrack results store ({err}); use another "
