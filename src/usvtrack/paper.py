@@ -73,7 +73,7 @@ def _selected_groups(only) -> dict[str, tuple[tuple[str, ...], tuple[str, ...]]]
     out = {}
     for name, (runs, figs) in GROUPS.items():
         panels = _figure_ids(figs) if figs else set()
-        if panels & wanted:
+        if panels & wanted or (figs and "extra" in wanted):
             out[name] = (runs, figs)
     return out
 

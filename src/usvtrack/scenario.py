@@ -44,7 +44,9 @@ class Simulation(Component):
     dt: float = option(1e-3, "fixed integration step (control held over each step)", unit="s",
                        gt=0.0, spec="§9.1")
     method: str = option("rk4", "explicit Runge-Kutta method", choices=method_names, spec="§9.1")
-    log_every: int = option(10, "log one sample every this many steps", ge=1, spec="§9.1")
+    log_every: int = option(10, "log one sample every this many steps (metrics use every step; "
+                            "a law that chatters with a period dividing log_every is aliased in the log)",
+                            ge=1, spec="§9.1")
     max_state: float = option(1e9, "divergence bound on |state_i| (also non-finite states stop the run)",
                               gt=0.0)
 
