@@ -10,7 +10,6 @@ import pytest
 
 from conftest import PAPER, run, same_metrics, scenario_dict
 from usvtrack import ConfigError, Scenario, load_scenario, simulate
-from usvtrack.errors import ScenarioFileError
 from usvtrack.control import PD, ISMC
 from usvtrack.references import Line
 

@@ -7,11 +7,8 @@ from the on-disk cache once per process.
 
 from __future__ import annotations
 
-import csv
 import json
 import math
-import os
-import sqlite3
 import subprocess
 import sys
 from pathlib import Path
@@ -20,13 +17,13 @@ import numpy as np
 import pytest
 
 from usvtrack.cli import main
+from sweep_helpers import comparable, read_csv, store_rows  # noqa: E402
 from usvtrack.sweep import load_sweep
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "scenarios" / "paper"
 
 #: Columns that depend on the machine's speed, not on the simulation.
-TIMING = ("wall_time_s", "steps_per_second")
 FIXED = ("index", "sample", "variant", "grid", "status", "message", "wall_time_s")
 
 SEED = 20240611
@@ -88,26 +85,10 @@ def sweep(path: Path, out: Path, *args: str) -> int:
     return main(["sweep", str(path), "--out", str(out), "-q", *args])
 
 
-def read_csv(path: Path) -> tuple[list[str], list[dict]]:
-    with open(path, newline="", encoding="utf-8") as fh:
-        reader = csv.DictReader(fh)
-        rows = list(reader)
-        return list(reader.fieldnames or []), rows
 
 
-def comparable(path: Path) -> tuple[list[str], list[dict]]:
-    """Header and rows of a runs.csv without the timing columns."""
-    header, rows = read_csv(path)
-    return ([c for c in header if c not in TIMING],
-            [{k: v for k, v in r.items() if k not in TIMING} for r in rows])
 
 
-def store_rows(out: Path) -> list[tuple]:
-    con = sqlite3.connect(f"file:{out / 'runs.sqlite'}?mode=ro", uri=True)
-    try:
-        return con.execute("SELECT * FROM runs ORDER BY idx").fetchall()
-    finally:
-        con.close()
 
 
 def expected_eta(seed: int, i: int) -> list[float]:
@@ -339,7 +320,7 @@ def test_invalid_sampled_value_from_a_scalar_normal_axis(tmp_path):
 
 def test_scalar_uniform_sample_draws_a_float(tmp_path):
     short_base(tmp_path)
-    text = f"""base = "base/fig7a_short.toml"\nseed = 1\nn = 2\n
+    text = """base = "base/fig7a_short.toml"\nseed = 1\nn = 2\n
 [sample."controller.Td2"]\nkind = "uniform"\nlow = 0.05\nhigh = 0.2\n"""
     spec = load_sweep(write_sweep(tmp_path, text))
     for i in range(2):

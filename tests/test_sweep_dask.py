@@ -3,11 +3,9 @@ compute the same results as a local run."""
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import signal
-import sqlite3
 import subprocess
 import sys
 import time
@@ -18,10 +16,10 @@ import pytest
 distributed = pytest.importorskip("distributed")
 
 from usvtrack.cli import main  # noqa: E402
+from sweep_helpers import comparable, store_rows  # noqa: E402
 
 pytestmark = pytest.mark.skipif(os.name != "posix", reason="process groups are POSIX")
 
-TIMING = ("wall_time_s", "steps_per_second")
 
 SWEEP = """\
 name = "dask"
@@ -131,20 +129,8 @@ def cluster(tmp_path_factory, request):
     return address, d
 
 
-def comparable_csv(path: Path) -> tuple[list[str], list[dict]]:
-    with open(path, newline="", encoding="utf-8") as fh:
-        reader = csv.DictReader(fh)
-        rows = [{k: v for k, v in r.items() if k not in TIMING} for r in reader]
-        header = [c for c in reader.fieldnames or [] if c not in TIMING]
-    return header, rows
 
 
-def store_rows(out: Path) -> list[tuple]:
-    con = sqlite3.connect(f"file:{out / 'runs.sqlite'}?mode=ro", uri=True)
-    try:
-        return con.execute("SELECT * FROM runs ORDER BY idx").fetchall()
-    finally:
-        con.close()
 
 
 @pytest.fixture(scope="module")
@@ -154,7 +140,7 @@ def local(cluster):
     path.write_text(SWEEP, encoding="utf-8")
     out = d / "local"
     assert main(["sweep", str(path), "--out", str(out), "--workers", "1", "-q"]) == 0
-    header, rows = comparable_csv(out / "runs.csv")
+    header, rows = comparable(out / "runs.csv")
     # 4 samples x (2 PTC grid points + 1 ISMC); some PTC samples have an invalid rho
     assert len(rows) == 12
     statuses = {r["status"] for r in rows}
@@ -176,7 +162,7 @@ def test_dask_results_equal_local(cluster, local, extra):
     proc = run_on_cluster(address, path, out, *extra)
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr
-    header, rows = comparable_csv(out / "runs.csv")
+    header, rows = comparable(out / "runs.csv")
     assert sorted(int(r["index"]) for r in rows) == list(range(len(rows)))
     assert (header, rows) == reference
 
@@ -185,7 +171,7 @@ def test_dask_results_equal_local(cluster, local, extra):
     again = run_on_cluster(address, path, out, *extra)
     assert again.returncode == 0, again.stderr
     assert store_rows(out) == before
-    assert comparable_csv(out / "runs.csv") == reference
+    assert comparable(out / "runs.csv") == reference
 
 
 def test_unreachable_scheduler_is_a_one_line_error_that_writes_nothing(tmp_path):

@@ -4,7 +4,6 @@ the results of an uninterrupted run, every run recorded exactly once."""
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import re
@@ -18,11 +17,11 @@ from pathlib import Path
 import pytest
 
 from usvtrack.cli import main
+from sweep_helpers import TIMING, comparable  # noqa: E402
 
 pytestmark = pytest.mark.skipif(os.name != "posix", reason="needs POSIX signals")
 
 #: Columns / metrics that depend on the machine's speed, not on the simulation.
-TIMING = ("wall_time_s", "steps_per_second")
 
 N_SAMPLES = 200
 SWEEP = f"""\
@@ -118,12 +117,6 @@ def store_records(out: Path) -> dict[int, tuple]:
     return out_map
 
 
-def comparable_csv(path: Path) -> tuple[list[str], list[dict]]:
-    with open(path, newline="", encoding="utf-8") as fh:
-        reader = csv.DictReader(fh)
-        rows = [{k: v for k, v in r.items() if k not in TIMING} for r in reader]
-        header = [c for c in reader.fieldnames or [] if c not in TIMING]
-    return header, rows
 
 
 @pytest.fixture(scope="module")
@@ -134,7 +127,7 @@ def reference(tmp_path_factory):
     path.write_text(SWEEP, encoding="utf-8")
     out = d / "reference"
     assert main(["sweep", str(path), "--out", str(out), *ARGS]) == 0
-    header, rows = comparable_csv(out / "runs.csv")
+    header, rows = comparable(out / "runs.csv")
     assert len(rows) == N_RUNS
     assert [int(r["index"]) for r in rows] == list(range(N_RUNS))
     assert all(r["status"] == "ok" for r in rows)
@@ -143,7 +136,7 @@ def reference(tmp_path_factory):
 
 def assert_complete_and_equal(out: Path, reference):
     _, ref_out, ref_csv, ref_records = reference
-    header, rows = comparable_csv(out / "runs.csv")
+    header, rows = comparable(out / "runs.csv")
     indices = [int(r["index"]) for r in rows]
     assert sorted(indices) == list(range(N_RUNS)) and len(set(indices)) == N_RUNS
     assert (header, rows) == ref_csv

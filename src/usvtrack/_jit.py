@@ -11,7 +11,11 @@ All kernels run unchanged under ``NUMBA_DISABLE_JIT=1`` (plain Python, for debug
 
 from __future__ import annotations
 
+import hashlib
+import os
+import shutil
 import threading
+from pathlib import Path
 
 import numba
 import numba.core.options
@@ -32,6 +36,39 @@ JIT_OPTIONS = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 NRT_FREE = hasattr(numba.core.options.DefaultOptions, "_nrt")
 
 DISABLED = bool(numba.config.DISABLE_JIT)
+
+
+def _source_keyed_cache_dir() -> str | None:
+    """A Numba cache directory named after a hash of usvtrack's sources (and Numba's version).
+
+    Numba invalidates a cached function only when *its own* file changes, but our loop inlines
+    kernels from other modules: after editing ``model.py``, the cached loop would silently keep
+    the old plant. Keying the whole cache on every source file makes any change recompile.
+    ``NUMBA_CACHE_DIR`` set by the user wins; an unwritable location falls back to Numba's own.
+    """
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return None
+    root = Path(__file__).resolve().parent
+    digest = hashlib.sha1(numba.__version__.encode())
+    for path in sorted(root.rglob("*.py")):
+        digest.update(path.relative_to(root).as_posix().encode())
+        digest.update(path.read_bytes())
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "usvtrack" / "numba"
+    target = base / digest.hexdigest()[:16]
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+        old = sorted((d for d in base.iterdir() if d.is_dir() and d != target),
+                     key=lambda d: d.stat().st_mtime)
+        for d in old[:-2]:   # keep the two most recent other versions
+            shutil.rmtree(d, ignore_errors=True)
+    except OSError:
+        return None
+    return str(target)
+
+
+CACHE_DIR = _source_keyed_cache_dir()
+if CACHE_DIR is not None:
+    numba.config.CACHE_DIR = CACHE_DIR
 
 #: Kernel arrays are C-contiguous: with layout "A" every access goes through strides and the
 #: closed loop runs about 1.5x slower.

@@ -252,7 +252,7 @@ def lumped_disturbance(x, dx, tau, mp, theta):
 
     eta_ddot = R nu_dot + R S(r) nu; this is E43 exactly, whatever the model.
     """
-    psi, u, v, r = x[2], x[3], x[4], x[5]
+    psi, r = x[2], x[5]
     a1, a2, a3 = rot(psi, dx[3], dx[4], dx[5])
     s1, s2, s3 = skew(r, dx[0], dx[1], dx[2])
     b1, b2, b3 = apply_b(psi, tau[0], tau[1], tau[2], mp)
