@@ -7,7 +7,7 @@ Prints, measured in the same process on this machine:
   (``tests/naive.py``, an independent NumPy implementation of the same equations) and the ratio;
 * batch throughput (run-steps/s) of PTC-FTTCS + PTC-SMO over many runs in parallel threads.
 
-Targets (issues #2-#4): PD >= 3M steps/s and >= 300x; PTC >= 1.5M steps/s and >= 200x;
+Figures are the best of several repeats (the machine is shared). Targets (issues #2-#4): PD >= 3M steps/s and >= 300x; PTC >= 1.5M steps/s and >= 200x;
 batch >= 2.5M run-steps/s on 2 cores. Run:  python benchmarks/bench_closed_loop.py [--quick]
 """
 
@@ -35,14 +35,16 @@ def compiled_rate(scenario, repeat: int) -> float:
     return max(ut.simulate(scenario).metrics["steps_per_second"] for _ in range(repeat))
 
 
-def batch_rate(scenario, runs: int, threads: int) -> float:
+def batch_rate(scenario, runs: int, threads: int, repeat: int) -> float:
     rng = np.random.default_rng(0)
     scenarios = [scenario.updated({"initial.eta": rng.uniform(-2, 2, 3).tolist()}) for _ in range(runs)]
     simulate_many(scenarios[:1], threads=threads)
-    start = time.perf_counter()
-    results = simulate_many(scenarios, threads=threads)
-    wall = time.perf_counter() - start
-    return sum(m["steps"] for m in results) / wall
+    best = 0.0
+    for _ in range(repeat):
+        start = time.perf_counter()
+        results = simulate_many(scenarios, threads=threads)
+        best = max(best, sum(m["steps"] for m in results) / (time.perf_counter() - start))
+    return best
 
 
 def row(name, rate, plain, target_rate, target_ratio):
@@ -56,7 +58,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter runs (noisier figures)")
     args = parser.parse_args()
-    t_end, repeat, plain_steps = (20.0, 2, 2000) if args.quick else (100.0, 3, 6000)
+    t_end, repeat, plain_steps = (20.0, 2, 2000) if args.quick else (100.0, 5, 6000)
     sim = {"t_end": t_end, "dt": 1e-4, "method": "rk4", "log_every": 100}
     pd = ut.load_scenario({"reference": {"kind": "line"}, "controller": {"kind": "pd"}, "simulation": sim})
     ptc = ut.load_scenario({"reference": {"kind": "line"}, "disturbance": {"kind": "tv1"},
@@ -72,7 +74,7 @@ def main():
     threads = os.cpu_count() or 1
     ellipse = ptc.updated({"reference": {"kind": "ellipse"}, "disturbance": {"kind": "tv2"},
                            "simulation.t_end": 2.0 if args.quick else 5.0})
-    rate = batch_rate(ellipse, 8 * threads, threads)
+    rate = batch_rate(ellipse, 8 * threads, threads, repeat)
     print(f"\nbatch, PTC-FTTCS + PTC-SMO (ellipse + tv2), {8 * threads} runs on {threads} threads: "
           f"{rate:,.0f} run-steps/s = {rate / single:.2f}x the single run "
           f"({'meets' if rate >= 2.5e6 else 'MISSES'} target >= 2.5M run-steps/s)")

@@ -48,39 +48,13 @@ def _out_dir(path: str) -> Path:
     return out
 
 
-class Progress:
-    """A progress bar on stderr (tqdm) that appears only for work longer than a second."""
-
-    def __init__(self, total: int, desc: str, unit: str, *, quiet: bool = False):
-        from tqdm import tqdm
-
-        self.bar = tqdm(total=total, desc=desc, unit=unit, unit_scale=True, delay=1.0,
-                        disable=quiet, file=sys.stderr, dynamic_ncols=True, leave=False)
-        self.done = 0
-
-    def to(self, done: int, total: int | None = None):
-        self.bar.update(done - self.done)
-        self.done = done
-
-    def add(self, n: int = 1):
-        self.to(self.done + n)
-
-    def close(self):
-        self.bar.close()
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-
 # ---------------------------------------------------------------------------------------------
 # Commands
 
 
 def cmd_run(args) -> int:
     from .io import save_timeseries, write_json, write_text
+    from .progress import Progress
     from .scenario import load_scenario
     from .sim import simulate
 

@@ -126,7 +126,7 @@ def reproduce(out: Path, *, only=None, jobs: int | None = None, quiet: bool = Fa
     Writes ``figures/`` (panels as PNG and PDF), ``metrics.csv``, ``claims.md`` (full runs only),
     ``scenarios/<run>.toml`` (the resolved scenario of every run) and ``summary.json``.
     """
-    from .cli import Progress
+    from .progress import Progress
 
     start = time.perf_counter()
     groups = _selected_groups(only)
@@ -271,8 +271,10 @@ def evaluate_claims(metrics: dict[str, dict]) -> list[Claim]:
             "E39 (paper (38)), Figs 5, 8, 9",
             f"max|e_i| < 1e-2 from {_fmt(s2)}, < 1e-3 from {_fmt(s3)}; RMS after 5 s {rms(m):.2g}",
             verdict,
-            "sp_derivative = \"paper\" with the rho switch (E38, delta_rho = 1e-3); xi_b = xi_d = 0.06 [R]; "
-            "ptc_compensate = true; the sat boundary layer makes convergence practical (SPEC §6.5)"))
+            "sp_derivative = \"paper\" with the rho switch (E38, delta_rho = 1e-3: the error lingers near "
+            "delta_rho, so the 1e-3 level comes late; with \"exact\" it does not, see below); xi_b = xi_d = 0.06 "
+            "[R]; ptc_compensate = true; the sat boundary layer makes convergence practical (SPEC §6.5); "
+            "zero initial state (SPEC §3.3): for other initial states see the predefined_time sweep"))
     for run, label in (("fig4b_ptc", "line + tv1"), ("fig4a_ptc", "line + const"),
                        ("fig7a_ptc", "ellipse + tv2"), ("fig7b_ptc", "wave + tv2")):
         m = have(run)
@@ -311,6 +313,14 @@ def evaluate_claims(metrics: dict[str, dict]) -> list[Claim]:
                 HOLDS if rms(p) < 0.01 * rms(f) else FAILS,
                 "as above; the comparison is not like for like: only PTC-FTTCS gets the observer "
                 "(see the FTC-FTTCS + PTC-SMO check)"))
+    m = have("fig4b_ptc")
+    if m:
+        obs = paper_scenario("fig4b_ptc").observer
+        a2 = obs.gains()[1]
+        claims.append(Claim(
+            "The observer gains satisfy alpha2 beta1 > L_hat (the discontinuous gain exceeds the bound on dΘ/dt)",
+            "Table 3, Assumption 1", f"alpha2 beta1 = {a2 * obs.beta1:g} vs L_hat = {obs.L_hat:g}",
+            HOLDS if a2 * obs.beta1 > obs.L_hat else FAILS, "literal E29 gains (alpha2 = gamma = 2)"))
     claims += _reading_checks(metrics)
     return claims
 
@@ -384,4 +394,7 @@ def claims_markdown(claims: list[Claim]) -> str:
     for c in claims:
         cells = [c.claim, c.source, c.measured, f"**{c.verdict}**", c.depends_on]
         lines.append("| " + " | ".join(x.replace("|", "\\|") for x in cells) + " |")
+    lines += ["", "The paper's runs start from rest at the origin (SPEC §3.3). Whether the predefined-time "
+              "bound holds *whatever the initial state* takes many runs: "
+              "`usvtrack sweep scenarios/sweeps/predefined_time.toml --out DIR` and `usvtrack report DIR`."]
     return "\n".join(lines) + "\n"

@@ -81,7 +81,7 @@ def run_sweep(path, out: Path, *, workers: int | None = None, scheduler: str | N
 
 
 def _run(spec: SweepSpec, out: Path, client, workers, quiet, batch) -> str:
-    from ..cli import Progress
+    from ..progress import Progress
 
     info = {"name": spec.name, "description": spec.description, "n_runs": len(spec.runs),
             "fields": list(spec.fields), "variants": [v.name for v in spec.variants],

@@ -64,6 +64,7 @@ class Store:
         if fingerprint is None and not self.path.exists():
             raise UsvtrackError(f"{self.directory}: no sweep results here (no {DB_NAME})")
         self.directory.mkdir(parents=True, exist_ok=True)
+        self.writable = fingerprint is not None
         try:
             if fingerprint is None:   # reading only
                 self.db = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True, timeout=30.0)
@@ -123,6 +124,12 @@ class Store:
         return dict(self.db.execute("SELECT status, COUNT(*) FROM runs GROUP BY status"))
 
     def close(self):
+        """Close; a writer also folds the write-ahead log back in, leaving one file."""
+        if self.writable:
+            try:
+                self.db.execute("PRAGMA journal_mode=DELETE")
+            except sqlite3.Error:  # another process still has it open: keep WAL
+                pass
         self.db.close()
 
     def __enter__(self):
