@@ -215,48 +215,45 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"usvtrack {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    p = sub.add_parser("run", help="simulate one scenario file",
-                       description="Simulate a scenario (TOML) and write timeseries, metrics.json, "
-                                   "the resolved scenario.toml and plots into DIR.")
+    def command(name, func, help, description, *, out: str | None = "output directory"):
+        p = sub.add_parser(name, help=help, description=description)
+        p.set_defaults(func=func)
+        p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
+        if out:
+            p.add_argument("--out", required=True, metavar="DIR", help=out)
+        return p
+
+    p = command("run", cmd_run, "simulate one scenario file",
+                "Simulate a scenario (TOML) and write timeseries, metrics.json, the resolved "
+                "scenario.toml and plots into DIR.")
     p.add_argument("scenario", help="scenario file (TOML)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
     p.add_argument("--no-plots", action="store_true", help="do not draw figures")
     p.add_argument("--format", type=_formats, default=("csv", "mat"), metavar="FMT[,FMT]",
                    help="time-series formats: csv, mat, parquet (default: csv,mat)")
-    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
-    p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("reproduce", help="reproduce the paper's Figures 2-9, metrics and claims",
-                       description="Run the scenario x controller matrix of the paper (SPEC §3.4) "
-                                   "and write Figures 2-9 (PNG, PDF), metrics.csv and claims.md.")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    p = command("reproduce", cmd_reproduce, "reproduce the paper's Figures 2-9, metrics and claims",
+                "Run the scenario x controller matrix of the paper (SPEC §3.4) and write Figures "
+                "2-9 (PNG, PDF), metrics.csv and claims.md.")
     p.add_argument("--only", metavar="FIG[,FIG]", help="only these figures, e.g. 2,4b,6 (or fig6a)")
     p.add_argument("--jobs", type=_positive_int, default=None, metavar="N",
                    help="parallel processes (default: all cores)")
     p.add_argument("--timeseries", type=_formats, default=None, metavar="FMT[,FMT]",
                    help="also write every run's time series (csv, mat, parquet) into DIR/runs/")
-    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
-    p.set_defaults(func=cmd_reproduce)
 
-    p = sub.add_parser("sweep", help="run a Monte-Carlo / grid sweep",
-                       description="Run every sample of a sweep file into a crash-safe store in DIR; "
-                                   "rerunning the same command resumes.")
+    p = command("sweep", cmd_sweep, "run a Monte-Carlo / grid sweep",
+                "Run every sample of a sweep file into a crash-safe store in DIR; rerunning the "
+                "same command resumes.", out="output directory (the store)")
     p.add_argument("sweep", help="sweep file (TOML)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output directory (the store)")
     p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
                    help="local threads, or Dask tasks in flight (default: all cores)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler, e.g. tcp://host:8786")
     p.add_argument("--batch", type=_positive_int, default=None, metavar="N",
                    help="runs per batch between checkpoints (default: automatic)")
-    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
-    p.set_defaults(func=cmd_sweep)
 
-    p = sub.add_parser("report", help="figures and tables from a sweep directory",
-                       description="Write report.md, report.html (self-contained) and PNG figures "
-                                   "from the results store of a sweep.")
+    p = command("report", cmd_report, "figures and tables from a sweep directory",
+                "Write report.md, report.html (self-contained) and PNG figures from the results "
+                "store of a sweep.", out=None)
     p.add_argument("dir", help="sweep output directory")
-    p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
-    p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("list", help="list vessels, parameter sets, references, disturbances, "
                                     "controllers, observers and methods")

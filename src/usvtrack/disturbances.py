@@ -14,27 +14,20 @@ from typing import ClassVar, Literal
 
 import numpy as np
 
-from . import signals
-from .config import Component, Registry, Vec3, option
+from .config import Registry, Vec3, option
 from .references import Term, harmonic_signals
-from .signals import Signal
+from .signals import Signal, SignalComponent
 
 DISTURBANCES = Registry("disturbance", "disturbance", default="none")
 
 
 @dataclass(frozen=True)
-class Disturbance(Component):
+class Disturbance(SignalComponent):
     """Base: d(t) in m/s², m/s², rad/s²."""
-
-    def signals(self) -> tuple[Signal, Signal, Signal]:
-        raise NotImplementedError
-
-    def pack(self, width: int | None = None) -> np.ndarray:
-        return signals.pack(self.signals(), width)
 
     def evaluate(self, t) -> np.ndarray:
         """d on times ``t`` (s), shape ``(len(t), 3)``."""
-        return signals.evaluate_array(self.pack(), t)[:, 0]
+        return self.derivatives(t)[:, 0]
 
 
 @DISTURBANCES.register

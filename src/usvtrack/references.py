@@ -12,9 +12,8 @@ from typing import ClassVar, Literal
 
 import numpy as np
 
-from . import signals
 from .config import Component, Registry, Vec3, option
-from .signals import Signal
+from .signals import Signal, SignalComponent
 
 REFERENCES = Registry("reference", "reference trajectory")
 
@@ -23,19 +22,12 @@ HeadingForm = Literal["linear", "fraction"]
 
 
 @dataclass(frozen=True)
-class Reference(Component):
+class Reference(SignalComponent):
     """Base: a desired pose eta_d(t) = (x_d, y_d, psi_d) in m, m, rad."""
-
-    def signals(self) -> tuple[Signal, Signal, Signal]:
-        raise NotImplementedError
-
-    def pack(self, width: int | None = None) -> np.ndarray:
-        """``(3, width)`` array for the kernel."""
-        return signals.pack(self.signals(), width)
 
     def evaluate(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """eta_d, eta_d_dot, eta_d_ddot on times ``t`` (s), each of shape ``(len(t), 3)``."""
-        out = signals.evaluate_array(self.pack(), t)
+        out = self.derivatives(t)
         return out[:, 0], out[:, 1], out[:, 2]
 
 

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._jit import kernel, python
+from .config import Component
 
 HEAD = 4  # c0, c1, a, t0
 
@@ -107,3 +108,20 @@ def evaluate_array(packed: np.ndarray, t) -> np.ndarray:
         for order, values in enumerate(python(evaluate)(t, packed, axis, 2)):
             out[:, order, axis] = values
     return out
+
+
+@dataclass(frozen=True)
+class SignalComponent(Component):
+    """A component described by one family member per axis: the base of references and
+    disturbances."""
+
+    def signals(self) -> tuple[Signal, Signal, Signal]:
+        raise NotImplementedError
+
+    def pack(self, width: int | None = None) -> np.ndarray:
+        """``(3, width)`` array for the kernels."""
+        return pack(self.signals(), width)
+
+    def derivatives(self, t) -> np.ndarray:
+        """``(len(t), 3, 3)`` array of value, first and second derivative (axis 1) per axis."""
+        return evaluate_array(self.pack(), t)
