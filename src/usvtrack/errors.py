@@ -61,10 +61,6 @@ class UnknownFieldError(ConfigError):
                                  f"({'options' if what.startswith('option') else 'allowed'}: {', '.join(known) or 'none'})")
 
 
-class IncompatibleComponentsError(UsvtrackError):
-    """Two components of a scenario that cannot be used together."""
-
-
 class ScenarioFileError(UsvtrackError):
     """A scenario or sweep file that is missing or is not valid TOML."""
 

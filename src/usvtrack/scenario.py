@@ -239,9 +239,5 @@ def load_scenario(source: str | Path | Mapping[str, Any]) -> Scenario:
         raise type(err)(err.field, err.value, f"{err.allowed} [{source}]") from None
 
 
-def dumps(scenario: Scenario) -> str:
-    return scenario.dumps()
-
-
 __all__ = ["Scenario", "Initial", "Simulation", "load_scenario", "read_toml", "apply_changes",
-           "SECTIONS", "dumps"]
+           "SECTIONS"]
