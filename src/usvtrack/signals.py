@@ -92,6 +92,18 @@ def pack(signals: tuple[Signal, Signal, Signal], width: int | None = None) -> np
     return np.stack([s.row(w) for s in signals])
 
 
+def is_zero(packed: np.ndarray) -> bool:
+    """Whether a packed signal is identically zero (every row: no bias, rate, hyperbolic term,
+    tangent heading, and every term's amplitude, height or slope zero)."""
+    for row in np.asarray(packed, dtype=float):
+        n = int(row[N_COS] + row[N_STEP] + row[N_RAMP])
+        if row[0] != 0.0 or row[1] != 0.0 or row[2] != 0.0 or row[TANGENT] != 0.0:
+            return False
+        if np.any(row[HEAD:HEAD + 3 * n:3] != 0.0):
+            return False
+    return True
+
+
 @kernel
 def _clamp(u):
     """u clipped to [0, 1] (scalars and arrays)."""

@@ -60,7 +60,8 @@ I_MODEL = 15       # model terms the law needs: 0 none, 1 n(nu^), 2 n(nu^), C(nu
 I_OSTEP = 16       # 1: the observer has its own discrete step
 I_LOG_CMD = 17     # 1: log the actuator commands
 I_EXT = 18         # 1: add the external tau S[ext] to the law's command (RL actions, residuals)
-I_SIZE = 19
+I_DIST = 19        # 1: the disturbance d(t) is not identically zero (else it is never evaluated)
+I_SIZE = 20
 
 # -- indices into the state tuple S, the parameter tuple P and the signal tuple Q --------------
 #: S: continuous states xp (6), xa, z, zo; the values held since the last control instant: x^
@@ -161,7 +162,15 @@ def combine(x, K, AB, i, n, h, out):
 
 @kernel
 def check(x, bound):
-    """(status, index) of the first non-finite or out-of-bounds entry of ``x``; (OK, -1) if none."""
+    """(status, index) of the first non-finite or out-of-bounds entry of ``x``; (OK, -1) if none.
+
+    The common case (all entries fine) is one branch-free pass; only a failing state is searched."""
+    fine = True
+    for j in range(x.shape[0]):
+        a = abs(x[j])
+        fine &= (a <= bound) & (a < math.inf)     # False for NaN, ±inf and out of bounds
+    if fine:
+        return OK, -1
     for j in range(x.shape[0]):
         if not math.isfinite(x[j]):
             return NON_FINITE, j
@@ -332,12 +341,15 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
     nzc, nzo, m, log_every = I[I_NZC], I[I_NZO], I[I_M], I[I_LOG_EVERY]
     sensing, estimating = I[I_SENSORS] != 0, I[I_ESTIMATOR] != 0
     environment, ideal_act = I[I_ENV] != 0, I[I_IDEAL_ACT] != 0
-    log_cmd = I[I_LOG_CMD] != 0
+    log_cmd, disturbed = I[I_LOG_CMD] != 0, I[I_DIST] != 0
     continuous = I[I_SAMPLED] == 0
     s = c.shape[0]
     T = m * h                       # control period
     cache[0] = np.nan
     cache[1] = np.nan
+    if not disturbed:
+        for j in range(3):
+            d[j] = 0.0
     status, bad = OK, 0
     relog = False  # after a divergence: sample the last good state once more, for the log
     k = k0
@@ -345,7 +357,8 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
         t = t0 + k * h
         last = k == n_total
         reference_at(t, rp, ref, cache)
-        disturbance_at(t, dp, d, cache)
+        if disturbed:
+            disturbance_at(t, dp, d, cache)
         if not relog:
             if sensing:
                 sensors_mod.measure(k, xp, sp, ss)
@@ -362,7 +375,8 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
                 combine(z, Kz, AB, i, i, h, zs)
                 combine(zo, Ko, AB, i, i, h, os)
             ts = t0 + (k + c[i]) * h
-            disturbance_at(ts, dp, d, cache)
+            if disturbed:
+                disturbance_at(ts, dp, d, cache)
             if continuous and nzc > 0:
                 reference_at(ts, rp, ref, cache)
             if ideal_act:

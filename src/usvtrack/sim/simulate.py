@@ -12,6 +12,7 @@ import numpy as np
 from .. import environment as env_mod
 from .. import preflight
 from .. import sensors as sensors_mod
+from .. import signals
 from .._jit import (ADOT_SIG, ALLOC_SIG, EST_SIG, FORCES_SIG, HYDRO_SIG, LAW_SIG, MATRICES_SIG,
                     OBS_SIG, OSTEP_SIG, ZDOT_SIG, compiled)
 from ..metrics import initial_error, summarize
@@ -115,6 +116,8 @@ def prepare(scenario: Scenario, *, width: int | None = None) -> Prepared:
     I[K.I_MODEL] = MODEL_TERMS.index(ctrl.model_terms)
     I[K.I_OSTEP] = ostep is not None
     I[K.I_LOG_CMD] = not act.ideal
+    Q = (scenario.reference.pack(width), scenario.disturbance.pack(width))
+    I[K.I_DIST] = not signals.is_zero(Q[1])
     S = (xp0, act.initial_state(vessel), ctrl.initial_state(eta0, nu0), obs.initial_state(eta0, nu0),
          xp0.copy(), np.zeros(9), np.zeros(3), np.zeros(3), np.zeros(ncmd), np.zeros(2),
          np.zeros(nbuf * K.queue_row(ncmd)), sensors.initial_state(xp0), est.initial_state(eta0, nu0),
@@ -124,7 +127,6 @@ def prepare(scenario: Scenario, *, width: int | None = None) -> Prepared:
     P = (vessel.pack(**obs.design()), act.pack(vessel), ctrl.pack_for(T, act.tau_box(vessel)),
          obs.pack(), sensors.pack(sim.dt), est.pack(T), env.pack(vessel, sim.dt), scenario.metrics.pack())
     P = tuple(np.ascontiguousarray(np.atleast_1d(a), dtype=float) for a in P)
-    Q = (scenario.reference.pack(width), scenario.disturbance.pack(width))
     t = METHODS[sim.method]
     state_labels = PLANT_LABELS + act.state_labels + ctrl.state_labels + obs.state_labels
     labels = K.log_labels(I, state_labels, ctrl.aux_labels, act.command_labels,

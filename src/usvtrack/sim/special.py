@@ -75,7 +75,8 @@ def _identity(fn) -> str:
 #: specialised loop. The others (steps per control period, delay, queue size, log_every) stay
 #: run-time values.
 STRUCTURAL = ("I_NZC", "I_NZO", "I_NXA", "I_NCMD", "I_NAUX", "I_THETA", "I_SAMPLED", "I_SENSORS",
-              "I_ESTIMATOR", "I_ENV", "I_IDEAL_ACT", "I_MODEL", "I_OSTEP", "I_LOG_CMD", "I_EXT")
+              "I_ESTIMATOR", "I_ENV", "I_IDEAL_ACT", "I_MODEL", "I_OSTEP", "I_LOG_CMD", "I_EXT",
+              "I_DIST")
 
 
 def structure(I, tableau) -> tuple:

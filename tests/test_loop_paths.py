@@ -1,0 +1,119 @@
+"""Fast paths of the compiled loop give the results of the full computation.
+
+* a disturbance that is identically zero is never evaluated (``I[I_DIST] = 0``): bit-identical
+  to evaluating it;
+* the divergence check's branch-free pass agrees with the element-by-element search;
+* the batch stepper with work arrays allocated once by the caller equals ``simulate``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from conftest import scenario_dict
+from usvtrack import load_scenario, simulate, signals
+from usvtrack.sim import batch as B
+from usvtrack.sim import kernel as K
+from usvtrack.sim.simulate import prepare
+
+
+@pytest.mark.parametrize("disturbance, zero", [
+    ({"kind": "none"}, True),
+    ({"kind": "const", "value": [0.0, 0.0, 0.0]}, True),
+    ({"kind": "harmonic", "terms": [{"axis": "y", "amplitude": 0.0, "omega": 2.0, "phase": 0.3}]}, True),
+    ({"kind": "const", "value": [0.0, 1e-300, 0.0]}, False),
+    ({"kind": "harmonic", "bias": [0.0, 0.0, -0.5]}, False),
+    ({"kind": "harmonic", "terms": [{"axis": "x", "amplitude": 1e-9, "omega": 2.0, "phase": 0.0}]}, False),
+    ({"kind": "tv1"}, False),
+])
+def test_identically_zero_disturbance_is_recognised(disturbance, zero):
+    sc = load_scenario({**scenario_dict("line", "pd"), "disturbance": disturbance})
+    assert signals.is_zero(sc.disturbance.pack()) is zero
+    assert prepare(sc).I[K.I_DIST] == (not zero)
+
+
+def test_a_tangent_heading_is_not_zero():
+    packed = np.zeros((3, signals.HEAD))
+    packed[2, signals.TANGENT] = 1.0
+    assert not signals.is_zero(packed)
+    assert signals.is_zero(np.zeros((3, signals.HEAD)))
+
+
+def _log(p, I):
+    """The full log of a prepared run through the general loop with layout ``I``."""
+    n = p.n_steps
+    log = np.zeros((n + 1, len(p.labels)))
+    W, KW = K.work_arrays(p.tableau[1].size, I)
+    status, _, _, rows = K.loop()(p.fresh_state(), 0, n, n, 0.0, p.h, *p.tableau, p.P, p.Q, I,
+                                  p.scenario.simulation.max_state, log, 0,
+                                  p.scenario.metrics.accumulator(), W, KW, *p.functions)
+    assert status == K.OK
+    return log[:rows]
+
+
+@pytest.mark.parametrize("reference, controller, dt", [("ellipse", "pd", 1e-3), ("line", "ptc_fttcs", 1e-4)])
+def test_skipping_a_zero_disturbance_is_bit_identical(reference, controller, dt):
+    sc = load_scenario({**scenario_dict(reference, controller, t_end=0.2, dt=dt),
+                        "disturbance": {"kind": "const", "value": [0.0, 0.0, 0.0]}})
+    p = prepare(sc)
+    assert p.I[K.I_DIST] == 0
+    evaluated = p.I.copy()
+    evaluated[K.I_DIST] = 1
+    a, b = _log(p, p.I), _log(p, evaluated)
+    assert a.shape == b.shape and np.array_equal(a, b)
+    d = [p.labels.index(c) for c in ("d_x", "d_y", "d_psi")]
+    assert not np.any(a[:, d]) and not np.any(np.signbit(a[:, d]))
+
+
+def _check_reference(x, bound):
+    for j, v in enumerate(x):
+        if not math.isfinite(v):
+            return K.NON_FINITE, j
+        if abs(v) > bound:
+            return K.OUT_OF_BOUNDS, j
+    return K.OK, -1
+
+
+entries = st.one_of(st.floats(-1e12, 1e12), st.sampled_from([math.nan, math.inf, -math.inf, 1e9, -1e9]))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(entries, min_size=0, max_size=9), st.sampled_from([1e9, 1.0, math.inf]))
+def test_divergence_check_finds_the_first_bad_entry(values, bound):
+    x = np.array(values, dtype=float)
+    assert tuple(K.check(x, bound)) == _check_reference(values, bound)
+
+
+def test_step_batch_with_reused_work_arrays_equals_simulate():
+    dicts = [scenario_dict("line", "pd", "tv1", t_end=0.4, dt=1e-3, eta0=(0.5, -0.2, 0.1)),
+             scenario_dict("line", "pd", "tv1", t_end=0.4, dt=1e-3, eta0=(-1.0, 0.3, 0.0),
+                           controller_options={"kp": 2.0})]
+    scs = [load_scenario(d) for d in dicts]
+    ps = [prepare(sc) for sc in scs]
+    R, n = len(ps), ps[0].n_steps
+    S = tuple(np.ascontiguousarray(np.stack([p.S[j] for p in ps])) for j in range(len(ps[0].S)))
+    P = tuple(np.ascontiguousarray(np.stack([p.P[j] for p in ps])) for j in range(len(ps[0].P)))
+    Q = tuple(np.ascontiguousarray(np.stack([p.Q[j] for p in ps])) for j in range(len(ps[0].Q)))
+    ACC = np.stack([sc.metrics.accumulator() for sc in scs])
+    I = ps[0].I.copy()
+    I[K.I_LOG_EVERY] = 0
+    W, KW = B.work_batch(R, ps[0].tableau[1].size, I)
+    status = np.zeros((R, 3), dtype=np.int64)
+    step = B.step_kernel()
+    k = np.zeros(R, dtype=np.int64)
+    totals = np.full(R, n, dtype=np.int64)
+    while k[0] < n:                              # chunks of 7 steps, the same work arrays
+        k1 = np.minimum(k + 7, totals)
+        step(S, k, k1, totals, np.full(R, ps[0].h), *ps[0].tableau, P, Q, I, np.full(R, 1e9), ACC,
+             status, W, KW, *ps[0].functions)
+        k = k1
+    assert not status[:, 0].any()
+    for r, sc in enumerate(scs):
+        res = simulate(sc)
+        final = np.array([res[c][-1] for c in ("x", "y", "psi", "u", "v", "r")])
+        assert np.array_equal(S[0][r], final)
