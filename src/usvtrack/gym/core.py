@@ -18,7 +18,8 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from .. import signals
+from .. import rng, signals
+from .. import sensors as sensors_mod
 from .._jit import compiled, entry, float64, int64, kernel
 from ..errors import ConfigError
 from ..sim import kernel as K
@@ -208,7 +209,7 @@ class Fleet:
     def __init__(self, scenario, n: int, options: Options):
         from ..sim import special
         from .. import _jit
-        from ..sim.batch import step_kernel
+        from ..sim.batch import step_kernel, work_batch
 
         self.options = opts = options
         self.base = load(scenario)
@@ -227,6 +228,7 @@ class Fleet:
         self.I[K.I_EXT] = 1
         self.I[K.I_LOG_EVERY] = 0
         self.AB, self.c = p.tableau
+        self.W, self.KW = work_batch(n, self.c.size, self.I)
         stack = lambda a: np.ascontiguousarray(np.repeat(a[None], n, axis=0))  # noqa: E731
         self.S = tuple(stack(a) for a in p.S)
         self.P = tuple(stack(a) for a in p.P)
@@ -256,6 +258,8 @@ class Fleet:
         self._observe = _observe_kernel()
         self.low, self.high = self._bounds(sc, opts)
         self.cfg = self._config(opts)
+        self._estimator = sc.sensors.estimator_component()
+        self._sp0 = p.P[4].copy()
         self._quick = self._check_quick()
         dim = self.low.size
         self.obs = np.zeros((n, dim))
@@ -347,9 +351,13 @@ class Fleet:
         self.S[2][r] = sc.controller.initial_state(eta0, nu0)
         self.S[3][r] = sc.observer.initial_state(eta0, nu0)
         self.S[11][r] = sc.sensors.initial_state(x0)
-        self.S[12][r] = sc.sensors.estimator_component().initial_state(eta0, nu0)
-        self.P[4][r] = sc.sensors.replace(seed=int(seeds[0])).pack(self.h)
-        self.P[6][r] = sc.environment.replace(seed=int(seeds[1])).pack(sc.vessel, self.h)
+        self.S[12][r] = self._estimator.initial_state(eta0, nu0)
+        # the sensors' packed parameters depend on the seed only through the key (``sensors.KEY``); a
+        # disabled environment packs to zeros whatever the seed
+        self.P[4][r] = self._sp0
+        self.P[4][r, sensors_mod.KEY:sensors_mod.KEY + 4] = rng.key_halves(int(seeds[0]), "sensors")
+        if sc.environment.enabled:
+            self.P[6][r] = sc.environment.replace(seed=int(seeds[1])).pack(sc.vessel, self.h)
 
     def _check_quick(self) -> bool:
         """Whether :meth:`_quick_rows` gives what :func:`prepare` gives (else resets use prepare)."""
@@ -375,7 +383,7 @@ class Fleet:
         if active is not None:
             np.copyto(self.k1, self.k, where=~active)
         args = (self.S, self.k, self.k1, self.totals, self.hs, self.AB, self.c, self.P, self.Q,
-                self.I, self.max_state, self.ACC, self.status, *self._components)
+                self.I, self.max_state, self.ACC, self.status, self.W, self.KW, *self._components)
         if self.n == 1:              # one boat: waking the thread pool costs more than the boat
             threads = numba.get_num_threads()
             numba.set_num_threads(1)

@@ -65,13 +65,13 @@ def run_batch(S, n_steps, h, AB, c, P, Q, I, max_state, ACC, status,
 
 
 @entry(parallel=True)
-def step_batch(S, k0, k1, n_total, h, AB, c, P, Q, I, max_state, ACC, status,
+def step_batch(S, k0, k1, n_total, h, AB, c, P, Q, I, max_state, ACC, status, W, KW,
                hydro, matrices, allocate, adot, forces, estimate, law, zdot, obs, ostep):
     """Advance every run r from step ``k0[r]`` to ``k1[r]`` (of ``n_total[r]``) IN PLACE: row r of
     each array of ``S`` is run r's state, and stays so between calls (vector environments step many
-    boats one control period at a time this way). No log; ``status`` as :func:`run_batch`."""
+    boats one control period at a time this way). Row r of ``W``/``KW`` (:func:`work_batch`) is run
+    r's work space, allocated once by the caller. No log; ``status`` as :func:`run_batch`."""
     R = k0.shape[0]
-    s = c.shape[0]
     log = np.zeros((1, 1))
     for r in prange(R):
         if k0[r] >= k1[r] or k0[r] > n_total[r]:      # nothing to do, or past the horizon
@@ -80,13 +80,24 @@ def step_batch(S, k0, k1, n_total, h, AB, c, P, Q, I, max_state, ACC, status,
               S[9][r], S[10][r], S[11][r], S[12][r], S[13][r], S[14][r])
         Pr = (P[0][r], P[1][r], P[2][r], P[3][r], P[4][r], P[5][r], P[6][r], P[7][r])
         Qr = (Q[0][r], Q[1][r])
-        W, KW = work(s, I)
+        Wr = (W[0][r], W[1][r], W[2][r], W[3][r], W[4][r], W[5][r], W[6][r], W[7][r], W[8][r],
+              W[9][r], W[10][r], W[11][r], W[12][r], W[13][r], W[14][r], W[15][r], W[16][r],
+              W[17][r], W[18][r], W[19][r], W[20][r], W[21][r])
+        KWr = (KW[0][r], KW[1][r], KW[2][r], KW[3][r])
         code, step, bad, _ = K.run(Sr, k0[r], k1[r], n_total[r], 0.0, h[r], AB, c, Pr, Qr, I,
-                                   max_state[r], log, 0, ACC[r], W, KW, hydro, matrices, allocate,
+                                   max_state[r], log, 0, ACC[r], Wr, KWr, hydro, matrices, allocate,
                                    adot, forces, estimate, law, zdot, obs, ostep)
         status[r, 0] = code
         status[r, 1] = step
         status[r, 2] = bad
+
+
+def work_batch(runs: int, stages: int, I: np.ndarray):
+    """The work arrays of :func:`step_batch` for ``runs`` runs: :func:`kernel.work_arrays` with a
+    leading run axis."""
+    W, KW = K.work_arrays(stages, I)
+    return (tuple(np.zeros((runs, *a.shape)) for a in W),
+            tuple(np.zeros((runs, *a.shape)) for a in KW))
 
 
 BATCH_SIG = types.void(
@@ -98,7 +109,7 @@ BATCH_SIG = types.void(
 STEP_SIG = types.void(
     types.UniTuple(mat, len(K.S_NAMES)), ivec, ivec, ivec, vec, mat, vec,
     types.UniTuple(mat, len(K.P_NAMES)), types.UniTuple(cube, len(K.Q_NAMES)), ivec, vec, mat, imat,
-    HYDRO_T, MATRICES_T, ALLOC_T, ADOT_T, FORCES_T, EST_T, LAW_T, ZDOT_T, OBS_T, OSTEP_T)
+    types.UniTuple(mat, len(K.W_NAMES)), types.UniTuple(cube, 4), HYDRO_T, MATRICES_T, ALLOC_T, ADOT_T, FORCES_T, EST_T, LAW_T, ZDOT_T, OBS_T, OSTEP_T)
 
 
 def batch_kernel():
