@@ -12,7 +12,9 @@ RK4, dt = 1e-4) — prints the steps/s of
 and the ratios; then batch throughput (run-steps/s) of usvtrack's batch kernel against a ``prange``
 of the hand loop over the same runs. Figures are the best of several repeats (the machine is
 shared). Targets (issues #2, #7, #12): specialised single run >= 0.9x the hand loop; batch >= 2.5x
-(PTC) / 3x (PD) the hand loop's scalar batch.
+(PTC) / 3x (PD) the hand loop's scalar batch. Last, the ceiling of lock-step SIMD batches: hand-written
+struct-of-arrays lanes of the PD loop (``hand_loops.pd_line_lanes_*``) against the hand scalar
+batch, with the vector instruction set LLVM used.
 
 Run:  python benchmarks/bench_closed_loop.py [--quick]
 """
@@ -21,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 import time
 import warnings
@@ -89,6 +92,31 @@ def hand_batch_ptc(E0, n):
     return out
 
 
+def _lanes_batch(lanes):
+    @njit(parallel=True)
+    def batch(E0, n, B):
+        """The hand lock-step loop over blocks of B lanes, one block per thread at a time."""
+        out = np.zeros((E0.shape[0], 9))
+        for b in prange(E0.shape[0] // B):
+            out[b * B:(b + 1) * B] = lanes(E0[b * B:(b + 1) * B].copy(), DT, n)
+        return out
+    return batch
+
+
+lanes_libm = _lanes_batch(hand_loops.pd_line_lanes_libm)
+lanes_poly = _lanes_batch(hand_loops.pd_line_lanes_poly)
+
+
+def instruction_set(dispatcher) -> str:
+    """The widest vector registers in the machine code of a compiled function."""
+    asm = dispatcher.inspect_asm(dispatcher.signatures[0])
+    counts = {reg: len(re.findall(rf"%{reg}\d", asm)) for reg in ("zmm", "ymm", "xmm")}
+    names = {"zmm": "AVX-512 (zmm, 8 doubles)", "ymm": "AVX2 (ymm, 4 doubles)", "xmm": "SSE2 (xmm, 2 doubles)"}
+    packed = len(re.findall(r"\bv?(mul|add|fmadd\d*)pd\b", asm))
+    widest = next((names[r] for r in ("zmm", "ymm") if counts[r]), names["xmm"])
+    return f"{widest}; {packed} packed multiply/add instructions"
+
+
 def check_same(sc, hand, eta0, n):
     """The hand loop and usvtrack compute the same trajectory (final state, relative 1e-9)."""
     res = ut.simulate(sc.updated({"initial.eta": list(eta0), "simulation.t_end": n * DT,
@@ -136,6 +164,24 @@ def main():
         ours = best_rate(lambda: simulate_many(many, loop="specialised"), runs * n, repeat)
         hnd = best_rate(lambda: batch(E0, n), runs * n, repeat)
         print(f"{name:30s} {ours:>11,.0f} {hnd:>11,.0f} {ours / hnd:>7.2f} {ours / single[law][0]:>8.2f}x")
+    lock_step(n, 16 * threads, repeat)
+
+
+def lock_step(n, runs, repeat):
+    """The SIMD ceiling: hand lock-step lanes of the PD loop against the hand scalar batch (runs
+    in blocks of B lanes, one block per thread at a time)."""
+    E0 = np.random.default_rng(1).uniform(-2, 2, (runs, 3))
+    ref = hand_batch_pd(E0, 200)
+    print(f"\nlock-step lanes, PD, line (hand-written, struct-of-arrays; run-steps/s; {runs} runs)")
+    print(f"{'loop':42s} {'lanes':>5s} {'run-steps/s':>12s} {'vs scalar batch':>15s} {'max |diff|':>10s}")
+    scalar = best_rate(lambda: hand_batch_pd(E0, n), runs * n, repeat)
+    print(f"{'hand scalar batch (prange of pd_line)':42s} {'-':>5s} {scalar:>12,.0f} {1.0:>15.2f} {0.0:>10.1e}")
+    for label, batch in (("hand lanes, libm sin/cos", lanes_libm), ("hand lanes, vectorisable sin/cos", lanes_poly)):
+        for B in (4, 8, 16):
+            diff = float(np.max(np.abs(batch(E0, 200, B) - ref)))
+            rate = best_rate(lambda: batch(E0, n, B), runs * n, repeat)
+            print(f"{label:42s} {B:>5d} {rate:>12,.0f} {rate / scalar:>15.2f} {diff:>10.1e}")
+    print("instruction set of the lanes loop:", instruction_set(hand_loops.pd_line_lanes_poly))
 
 
 if __name__ == "__main__":

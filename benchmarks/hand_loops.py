@@ -192,3 +192,100 @@ def ptc_line_tv1(s0, h, n):
         o5 += w * (g1[4] + 2.0 * g2[4] + 2.0 * g3[4] + g4[4])
         o6 += w * (g1[5] + 2.0 * g2[5] + 2.0 * g3[5] + g4[5])
     return np.array([x, y, psi, u, v, r, o1, o2, o3, o4, o5, o6, se, me, eff])
+
+
+# -- lock-step lanes: the SIMD ceiling of a batch ------------------------------------------------
+#
+# ``pd_line_lanes`` advances B runs of the PD closed loop together, struct-of-arrays: the state is
+# a (9, B) array and the whole step (law, four RK4 stages, metrics) is the body of one loop over
+# the lanes, so LLVM's loop vectoriser can pack lanes into SIMD registers. With ``math.sin`` /
+# ``math.cos`` the calls stay scalar (no vector libm without SVML, which PyPI's llvmlite lacks);
+# ``sincos_poly`` is a branch-free sine/cosine that vectorises. Its coefficients are the minimax
+# kernels of fdlibm (Sun Microsystems 1993, k_sin.c / k_cos.c) and the three-part Cody–Waite split
+# of pi/2 (fdlibm e_rem_pio2.c); accurate to 1 ulp for |x| < 1e5, but not bit-identical to libm.
+
+_PIO2_1, _PIO2_2, _PIO2_3 = 1.57079632673412561417e+00, 6.07710050650619224932e-11, 2.02226624879595063154e-21
+_S = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
+      2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)
+_C = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
+      -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
+S1, S2, S3, S4, S5, S6 = _S
+C1, C2, C3, C4, C5, C6 = _C
+
+
+@njit(inline="always")
+def sincos_poly(x):
+    """(sin x, cos x) without branches or calls: x = q pi/2 + r, |r| <= pi/4, polynomials in r."""
+    q = math.floor(x * (2.0 / math.pi) + 0.5)
+    r = ((x - q * _PIO2_1) - q * _PIO2_2) - q * _PIO2_3
+    z = r * r
+    s = r + r * z * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))))
+    c = 1.0 - 0.5 * z + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))))
+    quadrant = q - 4.0 * math.floor(q * 0.25)
+    odd = (quadrant == 1.0) | (quadrant == 3.0)
+    sin_x = c if odd else s
+    cos_x = s if odd else c
+    return (-sin_x if quadrant >= 2.0 else sin_x,
+            -cos_x if (quadrant == 1.0) | (quadrant == 2.0) else cos_x)
+
+
+@njit(inline="always")
+def sincos_libm(x):
+    return math.sin(x), math.cos(x)
+
+
+def _lanes(sincos):
+    @njit(inline="always")
+    def rates(psi, u, v, r, X, Y, N):
+        sp, cp = sincos(psi)
+        n1, n2, n3 = hydro(u, v, r)
+        return (cp * u - sp * v, sp * u + cp * v, r, I11 * (X - n1),
+                I22 * (Y - n2) + I23 * (N - n3), I23 * (Y - n2) + I33 * (N - n3))
+
+    @njit(cache=True)
+    def pd_line_lanes(E0, h, n):
+        """n RK4 steps of B = len(E0) PD closed loops in lock-step from the initial poses E0 (B, 3);
+        returns (B, 9): final states and (sum e², max |e|, effort), as :func:`pd_line`."""
+        B = E0.shape[0]
+        X_ = np.zeros((9, B))
+        for l in range(B):
+            X_[0, l], X_[1, l], X_[2, l] = E0[l, 0], E0[l, 1], E0[l, 2]
+        for k in range(n):
+            t = k * h
+            xd, yd, pd = SPEED * t, SPEED * t, 0.2 * t + 2.0
+            for l in range(B):
+                x, y, psi, u, v, r = X_[0, l], X_[1, l], X_[2, l], X_[3, l], X_[4, l], X_[5, l]
+                sp, cp = sincos(psi)
+                ex, ey, ep = x - xd, y - yd, psi - pd
+                dx_, dy_ = cp * u - sp * v, sp * u + cp * v
+                edx, edy, edp = dx_ - SPEED, dy_ - SPEED, r - 0.2
+                a1, a2, a3 = -2.0 * edx - ex, -2.0 * edy - ey, -2.0 * edp - ep
+                b1, b2 = a1 + r * dy_, a2 - r * dx_
+                q1, q2, q3 = cp * b1 + sp * b2, -sp * b1 + cp * b2, a3
+                n1, n2, n3 = hydro(u, v, r)
+                X, Y, N = n1 + M11 * q1, n2 + M22 * q2 + M23 * q3, n3 + M23 * q2 + M33 * q3
+                X_[6, l] += ex * ex + ey * ey + ep * ep
+                X_[7, l] = max(X_[7, l], max(abs(ex), max(abs(ey), abs(ep))))
+                X_[8, l] += (X * X + Y * Y + N * N) * h
+                k1 = rates(psi, u, v, r, X, Y, N)
+                k2 = rates(psi + 0.5 * h * k1[2], u + 0.5 * h * k1[3], v + 0.5 * h * k1[4],
+                           r + 0.5 * h * k1[5], X, Y, N)
+                k3 = rates(psi + 0.5 * h * k2[2], u + 0.5 * h * k2[3], v + 0.5 * h * k2[4],
+                           r + 0.5 * h * k2[5], X, Y, N)
+                k4 = rates(psi + h * k3[2], u + h * k3[3], v + h * k3[4], r + h * k3[5], X, Y, N)
+                w = h / 6.0
+                X_[0, l] = x + w * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+                X_[1, l] = y + w * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+                X_[2, l] = psi + w * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+                X_[3, l] = u + w * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
+                X_[4, l] = v + w * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
+                X_[5, l] = r + w * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
+        return X_.T.copy()
+
+    return pd_line_lanes
+
+
+#: lock-step PD lanes with libm's sine/cosine (bit-identical to :func:`pd_line`) and with
+#: :func:`sincos_poly` (vectorised; within ~1e-13 of it).
+pd_line_lanes_libm = _lanes(sincos_libm)
+pd_line_lanes_poly = _lanes(sincos_poly)
