@@ -102,7 +102,7 @@ def test_step_batch_with_reused_work_arrays_equals_simulate():
     ACC = np.stack([sc.metrics.accumulator() for sc in scs])
     I = ps[0].I.copy()
     I[K.I_LOG_EVERY] = 0
-    W, KW = B.work_batch(R, ps[0].tableau[1].size, I)
+    W, KW, log = B.work_batch(R, ps[0].tableau[1].size, I)
     status = np.zeros((R, 3), dtype=np.int64)
     step = B.step_kernel()
     k = np.zeros(R, dtype=np.int64)
@@ -110,7 +110,7 @@ def test_step_batch_with_reused_work_arrays_equals_simulate():
     while k[0] < n:                              # chunks of 7 steps, the same work arrays
         k1 = np.minimum(k + 7, totals)
         step(S, k, k1, totals, np.full(R, ps[0].h), *ps[0].tableau, P, Q, I, np.full(R, 1e9), ACC,
-             status, W, KW, *ps[0].functions)
+             status, W, KW, log, *ps[0].functions)
         k = k1
     assert not status[:, 0].any()
     for r, sc in enumerate(scs):

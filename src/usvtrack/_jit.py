@@ -137,20 +137,21 @@ def kernel(fn):
     return numba.njit(**JIT_OPTIONS, inline="always")(fn)
 
 
-def entry(fn=None, *, parallel: bool = False, nrt: bool = False):
+def entry(fn=None, *, parallel: bool = False, nrt: bool | None = None):
     """Decorate a compiled entry point: the loop, a batch, or a component kernel (controller law,
     observer), reached from Python or through a first-class function argument.
 
     Entry points are not marked for inlining (the mark slows the function itself down) and are
     compiled without reference counting (``_nrt=False``, see :data:`JIT_OPTIONS`): they allocate
-    nothing. Parallel entry points allocate per-run work arrays and keep it.
+    nothing. Parallel entry points keep it unless ``nrt=False`` (they may allocate per-run work
+    arrays); without it, the per-run array views of a ``prange`` cost no atomic operations.
     """
 
     def wrap(f):
         options = dict(JIT_OPTIONS)
         if parallel:
             options["parallel"] = True
-        elif NRT_FREE and not nrt:
+        if NRT_FREE and not (parallel if nrt is None else nrt):
             options["_nrt"] = False
         return numba.njit(**options)(f)
 

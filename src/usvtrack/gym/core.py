@@ -228,7 +228,7 @@ class Fleet:
         self.I[K.I_EXT] = 1
         self.I[K.I_LOG_EVERY] = 0
         self.AB, self.c = p.tableau
-        self.W, self.KW = work_batch(n, self.c.size, self.I)
+        self.W, self.KW, self._log = work_batch(n, self.c.size, self.I)
         stack = lambda a: np.ascontiguousarray(np.repeat(a[None], n, axis=0))  # noqa: E731
         self.S = tuple(stack(a) for a in p.S)
         self.P = tuple(stack(a) for a in p.P)
@@ -383,7 +383,7 @@ class Fleet:
         if active is not None:
             np.copyto(self.k1, self.k, where=~active)
         args = (self.S, self.k, self.k1, self.totals, self.hs, self.AB, self.c, self.P, self.Q,
-                self.I, self.max_state, self.ACC, self.status, self.W, self.KW, *self._components)
+                self.I, self.max_state, self.ACC, self.status, self.W, self.KW, self._log, *self._components)
         if self.n == 1:              # one boat: waking the thread pool costs more than the boat
             threads = numba.get_num_threads()
             numba.set_num_threads(1)

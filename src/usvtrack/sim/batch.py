@@ -64,15 +64,16 @@ def run_batch(S, n_steps, h, AB, c, P, Q, I, max_state, ACC, status,
         status[r, 2] = bad
 
 
-@entry(parallel=True)
-def step_batch(S, k0, k1, n_total, h, AB, c, P, Q, I, max_state, ACC, status, W, KW,
+@entry(parallel=True, nrt=False)
+def step_batch(S, k0, k1, n_total, h, AB, c, P, Q, I, max_state, ACC, status, W, KW, log,
                hydro, matrices, allocate, adot, forces, estimate, law, zdot, obs, ostep):
     """Advance every run r from step ``k0[r]`` to ``k1[r]`` (of ``n_total[r]``) IN PLACE: row r of
     each array of ``S`` is run r's state, and stays so between calls (vector environments step many
     boats one control period at a time this way). Row r of ``W``/``KW`` (:func:`work_batch`) is run
-    r's work space, allocated once by the caller. No log; ``status`` as :func:`run_batch`."""
+    r's work space and ``log`` a (1, 1) placeholder, allocated once by the caller, so the stepper
+    allocates nothing and runs without reference counting. No log; ``status`` as
+    :func:`run_batch`."""
     R = k0.shape[0]
-    log = np.zeros((1, 1))
     for r in prange(R):
         if k0[r] >= k1[r] or k0[r] > n_total[r]:      # nothing to do, or past the horizon
             continue
@@ -93,11 +94,11 @@ def step_batch(S, k0, k1, n_total, h, AB, c, P, Q, I, max_state, ACC, status, W,
 
 
 def work_batch(runs: int, stages: int, I: np.ndarray):
-    """The work arrays of :func:`step_batch` for ``runs`` runs: :func:`kernel.work_arrays` with a
-    leading run axis."""
+    """The work arrays ``(W, KW, log)`` of :func:`step_batch` for ``runs`` runs:
+    :func:`kernel.work_arrays` with a leading run axis, and the placeholder log."""
     W, KW = K.work_arrays(stages, I)
     return (tuple(np.zeros((runs, *a.shape)) for a in W),
-            tuple(np.zeros((runs, *a.shape)) for a in KW))
+            tuple(np.zeros((runs, *a.shape)) for a in KW), np.zeros((1, 1)))
 
 
 BATCH_SIG = types.void(
@@ -109,7 +110,7 @@ BATCH_SIG = types.void(
 STEP_SIG = types.void(
     types.UniTuple(mat, len(K.S_NAMES)), ivec, ivec, ivec, vec, mat, vec,
     types.UniTuple(mat, len(K.P_NAMES)), types.UniTuple(cube, len(K.Q_NAMES)), ivec, vec, mat, imat,
-    types.UniTuple(mat, len(K.W_NAMES)), types.UniTuple(cube, 4), HYDRO_T, MATRICES_T, ALLOC_T, ADOT_T, FORCES_T, EST_T, LAW_T, ZDOT_T, OBS_T, OSTEP_T)
+    types.UniTuple(mat, len(K.W_NAMES)), types.UniTuple(cube, 4), mat, HYDRO_T, MATRICES_T, ALLOC_T, ADOT_T, FORCES_T, EST_T, LAW_T, ZDOT_T, OBS_T, OSTEP_T)
 
 
 def batch_kernel():

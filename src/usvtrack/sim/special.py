@@ -193,7 +193,7 @@ def _module(functions, struct):
     mod.control_instant = kernel(mod.control_instant)
     mod.control_step = entry(mod.control_step)
     mod.run_batch = entry(parallel=True)(mod.run_batch)
-    mod.step_batch = entry(parallel=True)(mod.step_batch)
+    mod.step_batch = entry(parallel=True, nrt=False)(mod.step_batch)
     _loaded[name] = mod
     return mod
 
