@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numba
+import numpy as np
 import pytest
 
 from conftest import PAPER, same_metrics, scenario_dict
@@ -61,3 +62,20 @@ def test_progress_and_order(scenarios, singles, restore_threads):
     assert sum(done) == len(scenarios)
     for a, b in zip(singles[::-1], many):
         assert same_metrics(a, b)
+
+
+def test_results_do_not_depend_on_batch_width_and_a_divergence_stays_in_its_run(restore_threads):
+    """Runs of one structure split into batches of 1, 3, 8 and 64 give the same metrics, bit for
+    bit, and a diverging run among them changes nothing in the others."""
+    base = scenario_dict("line", "ptc_fttcs", "tv1", t_end=0.05, dt=1e-4)
+    rng = np.random.default_rng(3)
+    scs = [load_scenario({**base, "initial": {"eta": rng.uniform(-2, 2, 3).tolist(), "nu": [0, 0, 0]}})
+           for _ in range(64)]
+    scs[5] = scs[5].updated({"simulation.max_state": 1.0})          # diverges (|x| > 1 at once)
+    whole = simulate_many(scs, threads=2)
+    assert whole[5]["diverged"] and not any(m["diverged"] for i, m in enumerate(whole) if i != 5)
+    for width in (1, 3, 8):
+        parts = [m for i in range(0, len(scs), width) for m in simulate_many(scs[i:i + width], threads=1)]
+        assert all(same_metrics(a, b) for a, b in zip(whole, parts)), width
+    alone = simulate_many([s for i, s in enumerate(scs) if i != 5], threads=2)
+    assert all(same_metrics(a, b) for a, b in zip(alone, whole[:5] + whole[6:]))
