@@ -352,8 +352,8 @@ class Fleet:
         self.S[3][r] = sc.observer.initial_state(eta0, nu0)
         self.S[11][r] = sc.sensors.initial_state(x0)
         self.S[12][r] = self._estimator.initial_state(eta0, nu0)
-        # the sensors' packed parameters depend on the seed only through the key (``sensors.KEY``); a
-        # disabled environment packs to zeros whatever the seed
+        # the sensors' packed parameters depend on the seed only through their key
+        # (``sensors.KEY``); a disabled environment packs to zeros whatever the seed
         self.P[4][r] = self._sp0
         self.P[4][r, sensors_mod.KEY:sensors_mod.KEY + 4] = rng.key_halves(int(seeds[0]), "sensors")
         if sc.environment.enabled:
@@ -383,7 +383,8 @@ class Fleet:
         if active is not None:
             np.copyto(self.k1, self.k, where=~active)
         args = (self.S, self.k, self.k1, self.totals, self.hs, self.AB, self.c, self.P, self.Q,
-                self.I, self.max_state, self.ACC, self.status, self.W, self.KW, self._log, *self._components)
+                self.I, self.max_state, self.ACC, self.status, self.W, self.KW, self._log,
+                *self._components)
         if self.n == 1:              # one boat: waking the thread pool costs more than the boat
             threads = numba.get_num_threads()
             numba.set_num_threads(1)

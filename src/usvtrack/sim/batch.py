@@ -110,7 +110,8 @@ BATCH_SIG = types.void(
 STEP_SIG = types.void(
     types.UniTuple(mat, len(K.S_NAMES)), ivec, ivec, ivec, vec, mat, vec,
     types.UniTuple(mat, len(K.P_NAMES)), types.UniTuple(cube, len(K.Q_NAMES)), ivec, vec, mat, imat,
-    types.UniTuple(mat, len(K.W_NAMES)), types.UniTuple(cube, 4), mat, HYDRO_T, MATRICES_T, ALLOC_T, ADOT_T, FORCES_T, EST_T, LAW_T, ZDOT_T, OBS_T, OSTEP_T)
+    types.UniTuple(mat, len(K.W_NAMES)), types.UniTuple(cube, 4), mat,
+    HYDRO_T, MATRICES_T, ALLOC_T, ADOT_T, FORCES_T, EST_T, LAW_T, ZDOT_T, OBS_T, OSTEP_T)
 
 
 def batch_kernel():
