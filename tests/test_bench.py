@@ -231,8 +231,7 @@ def test_leaderboard_agrees_with_the_metrics(tiny):
 @pytest.fixture
 def user_file(tmp_path, monkeypatch):
     """A copy of examples/custom_controller.py, its registration undone afterwards (other tests list
-    the registered kinds). A copy: numba's disk cache of the example's law, compiled here under
-    another module name, would otherwise be loaded when the example runs as a script."""
+    the registered kinds)."""
     from usvtrack.control import CONTROLLERS
 
     monkeypatch.setattr(CONTROLLERS, "_classes", dict(CONTROLLERS._classes))
@@ -254,6 +253,26 @@ def test_user_class_from_a_file(tiny, user_file, tmp_path, capsys):
     assert user["failed_seeds"] == 0 and 0.0 < user["rms_error"] < 0.5 and user["rank"] in (1.0, 2.0)
     suite = tomllib.loads((out / "suite.toml").read_text())
     assert suite["name"] == "tiny"
+
+
+def test_a_user_file_loaded_by_bench_still_runs_as_a_script(tmp_path):
+    """A user file imported by ``bench`` and then run as a script, and the other way round: Numba's
+    disk cache of the file's law must not carry the module name of one into the other (it raised
+    ``ModuleNotFoundError: usvtrack_user_...``)."""
+    mine = tmp_path / "my_controller.py"
+    shutil.copy(EXAMPLE, mine)
+    via_bench = ("import sys; from pathlib import Path; import usvtrack as ut; "
+                 "from usvtrack.bench.suite import load_class; "
+                 "load_class(sys.argv[1] + ':ExampleBackstepping'); "
+                 "sc = ut.load_scenario({'reference': {'kind': 'ellipse'}, "
+                 "'controller': {'kind': 'example_backstepping'}, "
+                 "'observer': {'kind': 'ptc_smo'}, 'simulation': {'t_end': 0.01, 'dt': 1e-4}}); "
+                 "print(ut.simulate(sc).status)")
+    for command in ([sys.executable, "-c", via_bench, str(mine)], [sys.executable, str(mine)],
+                    [sys.executable, "-c", via_bench, str(mine)]):
+        done = subprocess.run(command, capture_output=True, text=True, timeout=300, cwd=tmp_path)
+        assert done.returncode == 0, done.stderr[-2000:]
+        assert done.stdout.startswith("ok"), done.stdout
 
 
 def test_same_results_with_one_worker_and_dask(tiny, tmp_path):

@@ -591,7 +591,25 @@ def _import_file(file: Path, where: str, source: str):
     except BaseException:
         sys.modules.pop(name, None)
         raise
+    _without_disk_cache(module)
     return module
+
+
+def _without_disk_cache(module) -> None:
+    """Compile the module's own Numba functions without the disk cache.
+
+    Numba keys a cached function by its file and name, but the cached code names the module it
+    was compiled in: an entry written under this loader's module name would make the file fail
+    when it is later run as a script (``ModuleNotFoundError: usvtrack_user_...``), and an entry
+    written by the script (``__main__``) would be read here under the wrong module. The law is
+    compiled afresh in each process instead (a few seconds); the loops that call it are cached
+    as usual."""
+    from numba.core.caching import NullCache
+    from numba.core.dispatcher import Dispatcher
+
+    for value in vars(module).values():
+        if isinstance(value, Dispatcher) and getattr(value.py_func, "__module__", None) == module.__name__:
+            value._cache = NullCache()
 
 
 def user_entries(items: Sequence[str], suite: Suite) -> list[Entry]:
