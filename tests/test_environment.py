@@ -531,6 +531,27 @@ def test_environment_figure_is_written(tmp_path, otter_hull):
     assert (tmp_path / "environment.png").stat().st_size > 10_000
 
 
+def test_environment_figure_columns_have_their_own_row_gaps(otter_hull):
+    """The spectrum's axis labels need room below the elevation panel on the right only: the left
+    column's three time panels are evenly and tightly stacked, and no panel overlaps another."""
+    from usvtrack import plots
+
+    res = ut.simulate(scenario(FULL, t_end=5.0, dt=1e-2))
+    fig = plots.finalize(plots.environment_figure(res))
+    A = fig._usvtrack_layout.axes
+    H = fig.get_size_inches()[1] * fig.dpi
+    boxes = [[A[i, j].get_position() for i in range(3)] for j in range(2)]
+    gaps = [[(col[i].y0 - col[i + 1].y1) * H for i in range(2)] for col in boxes]
+    pad = plots._PAD * fig.dpi
+    assert max(gaps[0]) < 3 * pad                         # left: tightly stacked (no x labels between)
+    assert gaps[1][1] > max(gaps[0]) + 3 * pad            # right: room for the t axis above the spectrum
+    renderer = fig.canvas.get_renderer()
+    tight = [ax.get_tightbbox(renderer) for ax in A.flat]
+    for a in range(len(tight)):
+        for b in range(a + 1, len(tight)):
+            assert not tight[a].overlaps(tight[b]) or tight[a].intersection(tight[a], tight[b]).height < 1.0
+
+
 def test_sea_state_sweep_is_valid(otter_hull):
     """scenarios/sweeps/sea_states.toml: 20 samples x 8 controllers x 7 sea states, every run a
     valid scenario; the condition axis raises the sea state, the samples differ in seed and initial

@@ -315,6 +315,7 @@ class _Layout:
     legend: object = None
     note: object = None
     done: bool = False
+    own_rows: bool = False            # each column sets its own row gaps (its rows need not align)
 
 
 _PAD = 0.05    # in: gap between decorations and between the figure edge and the decorations
@@ -342,7 +343,8 @@ def finalize(fig: Figure) -> Figure:
     pad = _PAD * dpi
     A = lay.axes
     nr, nc = A.shape
-    left, right, top, bottom = np.zeros(nc), np.zeros(nc), np.zeros(nr), np.zeros(nr)
+    left, right = np.zeros(nc), np.zeros(nc)
+    top, bottom = np.zeros((nr, nc)), np.zeros((nr, nc))
     label_gap = np.zeros((nr, nc))            # axes left edge - y label right edge
     for i in range(nr):
         for j in range(nc):
@@ -351,27 +353,30 @@ def finalize(fig: Figure) -> Figure:
             tb = ax.get_tightbbox(renderer, for_layout_only=True)
             left[j] = max(left[j], pos.x0 - tb.x0)
             right[j] = max(right[j], tb.x1 - pos.x1)
-            top[i] = max(top[i], tb.y1 - pos.y1)
-            bottom[i] = max(bottom[i], pos.y0 - tb.y0)
+            top[i, j] = tb.y1 - pos.y1
+            bottom[i, j] = pos.y0 - tb.y0
             if ax.get_ylabel():
                 label_gap[i, j] = pos.x0 - ax.yaxis.label.get_window_extent(renderer).x1
+    if not lay.own_rows:                      # one row gap for all columns: the rows align
+        top[:] = top.max(axis=1, keepdims=True)
+        bottom[:] = bottom.max(axis=1, keepdims=True)
     head = pad
     for artist in (lay.note, lay.legend):
         if artist is not None:
             head += artist.get_window_extent(renderer).height + pad
     ratios = np.asarray(lay.width_ratios, float)
     widths = (W - left.sum() - right.sum() - pad * (nc + 1)) * ratios / ratios.sum()
-    height = (H - head - top.sum() - bottom.sum() - pad * (nr + 1)) / nr
-    if widths.min() < 0.2 * dpi or height < 0.2 * dpi:       # absurd figure size: keep the defaults
+    heights = (H - head - top.sum(axis=0) - bottom.sum(axis=0) - pad * (nr + 1)) / nr
+    if widths.min() < 0.2 * dpi or heights.min() < 0.2 * dpi:   # absurd figure size: keep the defaults
         lay.done = True
         return fig
     x0 = pad + np.concatenate([[0.0], np.cumsum(left + widths + right + pad)[:-1]]) + left
-    y = H - head
-    for i in range(nr):
-        y -= pad + top[i] + height
-        for j in range(nc):
-            A[i, j].set_position([x0[j] / W, y / H, widths[j] / W, height / H])
-        y -= bottom[i]
+    for j in range(nc):
+        y = H - head
+        for i in range(nr):
+            y -= pad + top[i, j] + heights[j]
+            A[i, j].set_position([x0[j] / W, y / H, widths[j] / W, heights[j] / H])
+            y -= bottom[i, j]
     for j in range(nc):                       # align the y labels of each column
         gap = label_gap[:, j]
         if np.count_nonzero(gap > 0) > 1:
@@ -963,6 +968,7 @@ def environment_figure(result: SimResult) -> Figure:
     ax.set_ylabel("S(ω) (m²·s)", fontsize=LABEL_FONT)
     ax.yaxis.set_major_locator(_linear_locator(5))
     _decorate(fig, axes, [1.0, 1.0], note=_divergence_note([result]), ncols=4)
+    fig._usvtrack_layout.own_rows = True      # the spectrum's axis needs room only on the right
     return fig
 
 
