@@ -3,7 +3,8 @@ Gymnasium's SyncVectorEnv over the single environment, same N, same scenario, sa
 
 Both are made with ``gymnasium.make_vec`` (``vectorization_mode="vector_entry_point"`` and
 ``"sync"``), reset with the same seed and stepped with the same uniformly random actions; episodes
-end and autoreset as they do in training. Prints env-steps/s of each and the ratio (target >= 20x).
+end and autoreset as they do in training; the repeats of the two are interleaved (both see the
+same machine load). Prints env-steps/s of each and the ratio (target >= 20x).
 The default scenario (``usvtrack/gym/tracking.toml``: PD at 10 Hz, dt = 0.01 s, 10 RK4 steps per
 environment step) is used unless ``--scenario`` is given. Run:
 
@@ -21,15 +22,22 @@ import numpy as np
 import usvtrack.gym as ug
 
 
-def rate(envs, actions: np.ndarray, repeat: int) -> float:
-    best = 0.0
+def rate(envs, actions: np.ndarray) -> float:
+    """env-steps/s of one pass over ``actions`` (steps, N, 3) after a reset with seed 0."""
+    envs.reset(seed=0)
+    start = time.perf_counter()
+    for a in actions:
+        envs.step(a)
+    return actions.shape[0] * actions.shape[1] / (time.perf_counter() - start)
+
+
+def best_rates(fast, sync, actions: np.ndarray, repeat: int) -> tuple[float, float]:
+    """The best env-steps/s of each, the repeats interleaved (both see the same machine load)."""
+    v = s = 0.0
     for _ in range(repeat):
-        envs.reset(seed=0)
-        start = time.perf_counter()
-        for a in actions:
-            envs.step(a)
-        best = max(best, actions.shape[0] * actions.shape[1] / (time.perf_counter() - start))
-    return best
+        v = max(v, rate(fast, actions))
+        s = max(s, rate(sync, actions))
+    return v, s
 
 
 def main(argv=None):
@@ -52,10 +60,9 @@ def main(argv=None):
     actions = np.random.default_rng(0).uniform(-1, 1, size=(args.steps, n, 3))
     fast = gymnasium.make_vec(ug.ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     sync = gymnasium.make_vec(ug.ENV_ID, num_envs=n, vectorization_mode="sync", **kwargs)
-    rate(fast, actions[:5], 1)                       # compile / load from the cache
-    rate(sync, actions[:5], 1)
-    v = rate(fast, actions, args.repeat)
-    s = rate(sync, actions, max(1, args.repeat - 1))
+    rate(fast, actions[:5])                          # compile / load from the cache
+    rate(sync, actions[:5])
+    v, s = best_rates(fast, sync, actions, args.repeat)
     import numba
 
     print(f"N = {n}, {numba.get_num_threads()} thread(s), {args.steps} steps, {'residual' if args.residual else 'direct'} actions: vector env "
