@@ -42,9 +42,11 @@ COMPONENTS = ("hydro", "matrices", "allocate", "adot", "forces", "estimate", "la
               "ostep")
 #: Functions of kernel.py and batch.py that are regenerated with the components bound.
 _SOURCES = ((K, ("control_instant", "control_step", "run")), (B, ("run_batch", "step_batch")))
-#: "auto" compiles a specialised loop for work of at least this many integration steps (about a
-#: minute of the general loop; compiling takes 15-40 s on a 2-core machine).
-AUTO_STEPS = 50_000_000
+#: "auto" compiles a specialised loop for work of at least this many integration steps, about
+#: 1.5 min of the general loop. Measured on a 2-core machine: compiling one takes 11-22 s (minutes
+#: for PTC-FTTCS + PTC-SMO) and it runs 1.0-1.5x the general loop (1.14x in the ideal loop, up to
+#: 1.5x with thrusters and sampled control), so it pays back after 1-3 minutes of work.
+AUTO_STEPS = 200_000_000
 LOOPS = ("auto", "specialised", "generic")
 
 _lock = threading.Lock()
