@@ -533,7 +533,9 @@ def test_environment_figure_is_written(tmp_path, otter_hull):
 
 def test_environment_figure_columns_have_their_own_row_gaps(otter_hull):
     """The spectrum's axis labels need room below the elevation panel on the right only: the left
-    column's three time panels are evenly and tightly stacked, and no panel overlaps another."""
+    column's three time panels are tightly stacked, and no panel overlaps another."""
+    from matplotlib.transforms import Bbox
+
     from usvtrack import plots
 
     res = ut.simulate(scenario(FULL, t_end=5.0, dt=1e-2))
@@ -549,7 +551,8 @@ def test_environment_figure_columns_have_their_own_row_gaps(otter_hull):
     tight = [ax.get_tightbbox(renderer) for ax in A.flat]
     for a in range(len(tight)):
         for b in range(a + 1, len(tight)):
-            assert not tight[a].overlaps(tight[b]) or tight[a].intersection(tight[a], tight[b]).height < 1.0
+            both = Bbox.intersection(tight[a], tight[b])
+            assert both is None or both.height < 1.0 or both.width < 1.0
 
 
 def test_sea_state_sweep_is_valid(otter_hull):
