@@ -14,6 +14,7 @@ gymnasium = pytest.importorskip("gymnasium")
 
 import usvtrack as ut  # noqa: E402
 import usvtrack.gym as ug  # noqa: E402
+from usvtrack._jit import DISABLED  # noqa: E402
 from usvtrack.errors import ConfigError, UsvtrackError  # noqa: E402
 
 from conftest import ROOT  # noqa: E402
@@ -194,6 +195,35 @@ def test_a_boat_past_its_horizon_is_left_as_it_is():
     fleet.step(np.zeros((2, 3)))
     for a, b in zip(fleet.S, before):
         np.testing.assert_array_equal(a[1], b[1])
+
+
+@pytest.mark.skipif(DISABLED, reason="the specialised loop needs the JIT")
+def test_the_one_call_step_equals_the_general_stepper():
+    """The default path (the specialised stepper and the observation in one compiled call on two
+    buffers) gives the general stepper's numbers bit for bit, with resets and a masked step."""
+    from usvtrack.gym.core import Fleet, Options
+
+    n = 4
+    fast, slow = Fleet(SHORT, n, Options(loop="specialised")), Fleet(SHORT, n, Options(**FAST))
+    assert fast._fast is not None and slow._fast is None
+    actions = np.random.default_rng(5).uniform(-1, 1, size=(fast.steps, n, 3))
+    for fleet in (fast, slow):
+        rng = np.random.default_rng(2)
+        for r in range(n):
+            fleet.reset_row(r, rng)
+        fleet.observe()
+    mask = np.array([True, False, True, True])
+    for i, a in enumerate(actions):
+        for fleet in (fast, slow):
+            if i == 7:
+                fleet.reset_row(2, np.random.default_rng(9))
+            fleet.step(a, mask if i == 5 else None)
+        for name in ("obs", "reward", "terminated", "truncated", "k", "ACC", "status"):
+            np.testing.assert_array_equal(getattr(fast, name), getattr(slow, name), err_msg=name)
+        for x, y in zip(fast.S, slow.S):
+            np.testing.assert_array_equal(x, y)
+    m, n_total = fast.m, fast.n_total       # boat 1 skipped one step, boat 2 restarted at step 7
+    np.testing.assert_array_equal(fast.k, [n_total, n_total - m, n_total - 7 * m, n_total])
 
 
 @pytest.mark.parametrize("action", [np.array([1.5, 0, 0]), np.array([np.nan, 0, 0]), np.zeros(2), "a"])
