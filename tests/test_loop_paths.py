@@ -15,8 +15,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import scenario_dict
+from conftest import scenario_dict, strip_timing
 from usvtrack import load_scenario, simulate, signals
+from usvtrack._jit import DISABLED
 from usvtrack.sim import batch as B
 from usvtrack.sim import kernel as K
 from usvtrack.sim.simulate import prepare
@@ -117,3 +118,29 @@ def test_step_batch_with_reused_work_arrays_equals_simulate():
         res = simulate(sc)
         final = np.array([res[c][-1] for c in ("x", "y", "psi", "u", "v", "r")])
         assert np.array_equal(S[0][r], final)
+
+
+@pytest.mark.skipif(DISABLED, reason="the specialised loop needs the JIT")
+def test_the_specialised_loop_is_bit_identical_on_a_real_boat():
+    """The specialised loop (every kernel inlined, the structure constant) gives the general loop's
+    numbers bit for bit, alone and in a batch, on the busiest path: thrusters, 50 Hz control with a
+    delay that is not a whole period, sensors and the Kalman filter, a Gauss-Markov current and
+    gusty wind, a harmonic disturbance; a log row every 7 steps."""
+    def scenario(seed, eta0):
+        return load_scenario(scenario_dict(
+            "line", "pd", "tv1", t_end=1.0, dt=1e-3, log_every=7, eta0=eta0,
+            controller_options={"rate": 50.0, "delay": 0.03}, actuators={"kind": "thrusters"},
+            sensors={"enabled": True, "preset": "basin", "seed": seed},
+            environment={"seed": seed, "current": {"speed": 0.05, "direction": 1.0, "variation": "gauss_markov"},
+                         "wind": {"speed": 2.0, "direction": 0.5, "gusts": "norsok", "gust_components": 8}}))
+
+    scs = [scenario(1, (0.3, -0.2, 0.4)), scenario(2, (-0.5, 0.1, 0.0))]
+    fast, slow = simulate(scs[0], loop="specialised"), simulate(scs[0], loop="generic")
+    assert list(fast.columns) == list(slow.columns) and len(fast.t) > 100
+    for name in slow.columns:
+        np.testing.assert_array_equal(fast[name], slow[name], err_msg=name)
+    assert strip_timing(fast.metrics) == strip_timing(slow.metrics)
+    many_fast = B.simulate_many(scs, loop="specialised")
+    many_slow = B.simulate_many(scs, loop="generic")
+    assert [strip_timing(m) for m in many_fast] == [strip_timing(m) for m in many_slow]
+    assert strip_timing(many_fast[0]) == strip_timing(slow.metrics)

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numba
 import numba.core.options
+import numpy as np
 from numba import float64, int64, types, void
 
 #: Options shared by every compiled function.
@@ -172,6 +173,49 @@ def compiled(dispatcher, signature, *, frozen: bool = False):
         if frozen:
             dispatcher.disable_compile()
     return dispatcher
+
+
+def _stack_intrinsics():
+    """``stack_vector(n)`` and ``stack_matrix(n, m)``: an uninitialised float64 array of literal
+    shape on the stack of the compiled function that calls it (``alloca``: no allocation, no
+    reference count). LLVM knows that such memory aliases nothing else, so it keeps the values in
+    registers across the stores of the loop; the specialised loops hold their work vectors in
+    them."""
+    import llvmlite.ir as llvm_ir
+    from numba.core import cgutils
+    from numba.extending import intrinsic
+
+    def typed(*dims):
+        if not all(isinstance(d, types.IntegerLiteral) for d in dims):
+            return None
+        shape = [d.literal_value for d in dims]
+        array_t = types.Array(types.float64, len(shape), "C")
+
+        def codegen(context, builder, sig, args):
+            intp = context.get_value_type(types.intp)
+            size = max(1, int(np.prod(shape)))
+            data = cgutils.alloca_once(builder, context.get_value_type(types.float64), size=size)
+            strides = [8 * int(np.prod(shape[i + 1:])) for i in range(len(shape))]
+            ary = context.make_array(array_t)(context, builder)
+            context.populate_array(ary, data=data, shape=[llvm_ir.Constant(intp, n) for n in shape],
+                                   strides=[llvm_ir.Constant(intp, n) for n in strides],
+                                   itemsize=llvm_ir.Constant(intp, 8), meminfo=None)
+            return ary._getvalue()
+
+        return array_t(*dims), codegen
+
+    @intrinsic
+    def stack_vector(typingctx, n):
+        return typed(n)
+
+    @intrinsic
+    def stack_matrix(typingctx, n, m):
+        return typed(n, m)
+
+    return stack_vector, stack_matrix
+
+
+stack_vector, stack_matrix = _stack_intrinsics()
 
 
 def python(fn):

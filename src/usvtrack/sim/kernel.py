@@ -95,6 +95,18 @@ def work_arrays(stages: int, I: np.ndarray) -> tuple[tuple[np.ndarray, ...], tup
     return W, KW
 
 
+#: Entries of ``S`` whose size the structure fixes (:func:`fixed_state_sizes`); the specialised
+#: loop holds them on the stack.
+S_FIXED = (0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 14)
+
+
+def fixed_state_sizes(I: np.ndarray) -> dict[int, int]:
+    """Sizes of the entries :data:`S_FIXED` of ``S`` (as :func:`usvtrack.sim.simulate.prepare`
+    makes them) from the structural entries of ``I``."""
+    nxa, nzc, nzo, ncmd = int(I[I_NXA]), int(I[I_NZC]), int(I[I_NZO]), int(I[I_NCMD])
+    return dict(zip(S_FIXED, (6, nxa, nzc, nzo, 6, 9, 3, 3, ncmd, 2, 3)))
+
+
 def log_labels(I, state_labels, aux_labels, command_labels, sensor_labels, estimate_labels,
                env_labels) -> tuple[str, ...]:
     """Names of the log columns written by :func:`run`, in order."""
