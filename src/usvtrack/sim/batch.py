@@ -56,9 +56,11 @@ def run_batch(S, n_steps, h, AB, c, P, Q, I, max_state, ACC, status,
         Pr = (P[0][r].copy(), P[1][r], P[2][r], P[3][r], P[4][r], P[5][r], P[6][r], P[7][r])
         Qr = (Q[0][r], Q[1][r])
         W, KW = work(s, I)
+        acc = ACC[r].copy()          # not written in place: neighbouring rows share cache lines
         code, step, bad, _ = K.run(Sr, 0, n_steps[r], n_steps[r], 0.0, h[r], AB, c, Pr, Qr, I,
-                                   max_state[r], log, 0, ACC[r], W, KW, hydro, matrices, allocate,
+                                   max_state[r], log, 0, acc, W, KW, hydro, matrices, allocate,
                                    adot, forces, estimate, law, zdot, obs, ostep)
+        ACC[r] = acc
         status[r, 0] = code
         status[r, 1] = step
         status[r, 2] = bad

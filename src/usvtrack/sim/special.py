@@ -45,9 +45,9 @@ COMPONENTS = ("hydro", "matrices", "allocate", "adot", "forces", "estimate", "la
 #: Functions of kernel.py and batch.py that are regenerated with the components bound.
 _SOURCES = ((K, ("control_instant", "control_step", "run")), (B, ("run_batch", "step_batch")))
 #: "auto" compiles a specialised loop for work of at least this many integration steps, about
-#: 1.5 min of the general loop. Measured on a 2-core machine: compiling one takes 11-22 s (minutes
-#: for PTC-FTTCS + PTC-SMO) and it runs 1.0-1.5x the general loop (1.14x in the ideal loop, up to
-#: 1.5x with thrusters and sampled control), so it pays back after 1-3 minutes of work.
+#: 1.5 min of the general loop. Measured on a 2-core machine: compiling one takes 22-85 s (the PD
+#: and PTC-FTTCS + PTC-SMO ideal loops) and it runs 1.1-1.7x the general loop, so it pays back
+#: after 1-4 minutes of work.
 AUTO_STEPS = 200_000_000
 LOOPS = ("auto", "specialised", "generic")
 
