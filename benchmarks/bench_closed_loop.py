@@ -9,8 +9,9 @@ RK4, dt = 1e-4) — prints the steps/s of
   practical limit; checked here to compute the same trajectory),
 * a plain Python + NumPy loop of the same equations (``tests/naive.py``),
 
-and the ratios; then batch throughput (run-steps/s) of usvtrack's batch kernel against a ``prange``
-of the hand loop over the same runs. Figures are the best of several repeats (the machine is
+and the ratios; then batch throughput (run-steps/s) of usvtrack's specialised scalar batch and of
+its lock-step lanes (:mod:`usvtrack.sim.lanes`) against a ``prange`` of the hand loop over the same
+runs. Figures are the best of several repeats (the machine is
 shared). Targets (issues #2, #7, #12): specialised single run >= 0.9x the hand loop; batch >= 2.5x
 (PTC) / 3x (PD) the hand loop's scalar batch. Last, the ceiling of lock-step SIMD batches: hand-written
 struct-of-arrays lanes of the PD loop (``hand_loops.pd_line_lanes_*``) against the hand scalar
@@ -39,7 +40,9 @@ import hand_loops  # noqa: E402
 import naive  # noqa: E402
 
 import usvtrack as ut  # noqa: E402
-from usvtrack.sim.batch import simulate_many  # noqa: E402
+from usvtrack.sim import lanes, special  # noqa: E402
+from usvtrack.sim.batch import _run_group  # noqa: E402
+from usvtrack.sim.simulate import prepare  # noqa: E402
 
 DT = 1e-4
 
@@ -141,7 +144,6 @@ def main():
               f" {'spec/hand':>9s} {'gen/hand':>9s} {'spec/plain':>10s}")
     print(header)
     rows = (("PD, line", pd, hand_pd, "pd", "none"), ("PTC-FTTCS + PTC-SMO, line+tv1", ptc, hand_ptc, "ptc", "tv1"))
-    single = {}
     for name, sc, hand, law, dist in rows:
         sc = sc.updated({"initial.eta": list(eta0)})
         check_same(sc, hand, eta0, 2000)
@@ -149,21 +151,26 @@ def main():
         spec = best_rate(lambda: ut.simulate(sc, loop="specialised"), n, repeat)
         hnd = best_rate(lambda: hand(eta0, n), n, repeat)
         plain = naive.steps_per_second(law, "line", dist, dt=DT, n_steps=plain_steps, repeat=repeat)
-        single[law] = (spec, hnd)
         print(f"{name:30s} {gen:>11,.0f} {spec:>11,.0f} {hnd:>11,.0f} {plain:>9,.0f} {spec / hnd:>9.2f}"
               f" {gen / hnd:>9.2f} {spec / plain:>9,.0f}x")
     threads = os.cpu_count() or 1
     runs = 8 * threads
     rng = np.random.default_rng(0)
     E0 = rng.uniform(-2, 2, (runs, 3))
-    print(f"\nbatch of {runs} runs on {threads} threads (run-steps/s)")
-    print(f"{'closed loop':30s} {'usvtrack':>11s} {'hand batch':>11s} {'ratio':>7s} {'vs 1 run':>9s}")
+    print(f"\nbatch of {runs} runs on {threads} threads (run-steps/s); usvtrack: the specialised scalar batch"
+          f" and the lock-step lanes ({lanes.LANES} runs per block), hand: a prange of the hand loop")
+    print(f"{'closed loop':30s} {'scalar':>11s} {'lanes':>11s} {'hand batch':>11s} {'lanes/hand':>10s}"
+          f" {'scalar/hand':>11s} {'lanes/scalar':>12s}")
     for name, sc, batch, law in (("PD, line", pd, hand_batch_pd, "pd"),
                                  ("PTC-FTTCS + PTC-SMO, line+tv1", ptc, hand_batch_ptc, "ptc")):
-        many = [sc.updated({"initial.eta": e.tolist()}) for e in E0]
-        ours = best_rate(lambda: simulate_many(many, loop="specialised"), runs * n, repeat)
+        preps = [prepare(sc.updated({"initial.eta": e.tolist()})) for e in E0]
+        scalar_kernel, lanes_kernel = special.batched(preps[0]), special.lanes(preps[0])
+        run = lambda kernel: _run_group(preps, lambda *a: kernel(*a[:-len(special.COMPONENTS)]))  # noqa: E731
+        scalar = best_rate(lambda: run(scalar_kernel), runs * n, repeat)
+        lock = best_rate(lambda: run(lanes_kernel), runs * n, repeat)
         hnd = best_rate(lambda: batch(E0, n), runs * n, repeat)
-        print(f"{name:30s} {ours:>11,.0f} {hnd:>11,.0f} {ours / hnd:>7.2f} {ours / single[law][0]:>8.2f}x")
+        print(f"{name:30s} {scalar:>11,.0f} {lock:>11,.0f} {hnd:>11,.0f} {lock / hnd:>10.2f} {scalar / hnd:>11.2f}"
+              f" {lock / scalar:>12.2f}")
     lock_step(n, 16 * threads, repeat)
 
 

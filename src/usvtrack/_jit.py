@@ -176,11 +176,11 @@ def compiled(dispatcher, signature, *, frozen: bool = False):
 
 
 def _stack_intrinsics():
-    """``stack_vector(n)`` and ``stack_matrix(n, m)``: an uninitialised float64 array of literal
-    shape on the stack of the compiled function that calls it (``alloca``: no allocation, no
-    reference count). LLVM knows that such memory aliases nothing else, so it keeps the values in
-    registers across the stores of the loop; the specialised loops hold their work vectors in
-    them."""
+    """``stack_vector(n)``, ``stack_matrix(n, m)`` and ``stack_tensor(n, m, p)``: an uninitialised
+    float64 array of literal shape on the stack of the compiled function that calls it
+    (``alloca``: no allocation, no reference count). LLVM knows that such memory aliases nothing
+    else, so it keeps the values in registers across the stores of the loop; the specialised loops
+    hold their work vectors in them, the lock-step lanes their struct-of-arrays states."""
     import llvmlite.ir as llvm_ir
     from numba.core import cgutils
     from numba.extending import intrinsic
@@ -212,10 +212,14 @@ def _stack_intrinsics():
     def stack_matrix(typingctx, n, m):
         return typed(n, m)
 
-    return stack_vector, stack_matrix
+    @intrinsic
+    def stack_tensor(typingctx, n, m, p):
+        return typed(n, m, p)
+
+    return stack_vector, stack_matrix, stack_tensor
 
 
-stack_vector, stack_matrix = _stack_intrinsics()
+stack_vector, stack_matrix, stack_tensor = _stack_intrinsics()
 
 
 def python(fn):

@@ -173,13 +173,18 @@ def simulate_many(scenarios: Sequence["Scenario"], *, threads: int | None = None
 
 
 def _kernel(group: list[Prepared], loop: str | None):
-    """The batch kernel for a group: specialised (called without the components) or general."""
+    """The batch kernel for a group: the lock-step lanes or the specialised batch (both called
+    without the components), or the general one."""
     from . import special
 
-    if special.use_specialised(loop, group[0], sum(p.n_steps for p in group)):
+    steps = sum(p.n_steps for p in group)
+    if len(group) > 1 and special.use_lanes(loop, group[0], steps):
+        fast = special.lanes(group[0])
+    elif special.use_specialised(loop, group[0], steps):
         fast = special.batched(group[0])
-        return lambda *args: fast(*args[:-len(special.COMPONENTS)])
-    return batch_kernel()
+    else:
+        return batch_kernel()
+    return lambda *args: fast(*args[:-len(special.COMPONENTS)])
 
 
 def _pad(a: np.ndarray, width: int) -> np.ndarray:

@@ -220,6 +220,93 @@ def read_at(dst, src, off, n):
 
 
 @kernel
+def stage_rates(i, ts, S, P, W, KW, I, hydro, adot, forces, zdot, obs):
+    """The derivatives at Runge–Kutta stage ``i`` (time ``ts``, stage states in ``W``, the
+    reference and disturbance at ``ts`` in ``W``), stored into row ``i`` of ``KW``: actuator
+    forces and states, environment, plant (E4, E5, E10), and in the continuous loop the controller
+    and observer states. Returns the actuators' at-limit flag (0.0 with ideal actuators)."""
+    xp, xa, z, zo, xhat_prev, refh, tauc, taua, cmd, flags, queue, ss, es, ev, ext = S
+    mp, ap, cp, op, sp, ep, vp, mpar = P
+    (xs, xas, zs, os, dxp, dxa, dz, dzo, tau, tau_c, ref, d, theta, theta_hat, aux, cache, cd,
+     eo, zo_new, xhat, cmd_new, taua_new) = W
+    Kp, Ka, Kz, Ko = KW
+    nzc, nzo = I[I_NZC], I[I_NZO]
+    lim = 0.0
+    if I[I_IDEAL_ACT] != 0:
+        for j in range(3):
+            tau[j] = cmd[j]
+    else:
+        lim = forces(xas, cmd, xs, ap, tau)
+        adot(xas, cmd, xs, ap, dxa)
+    if I[I_ENV] != 0:
+        env_mod.evaluate(ts, xs, vp, ev, eo)
+        for j in range(3):
+            tau[j] += eo[env_mod.TAU + j]
+        n1, n2, n3 = hydro(xs[3] - eo[env_mod.NU_C], xs[4] - eo[env_mod.NU_C + 1],
+                           xs[5] - eo[env_mod.NU_C + 2], mp)
+        accelerations(xs, tau, d, n1, n2, n3, mp, dxp)                          # E4, E5, E10
+        for j in range(3):
+            dxp[3 + j] += eo[env_mod.DNU_C + j]                                  # docs: N3
+    else:
+        n1, n2, n3 = hydro(xs[3], xs[4], xs[5], mp)
+        accelerations(xs, tau, d, n1, n2, n3, mp, dxp)                          # E4, E5, E10
+    if I[I_SAMPLED] == 0:
+        if nzc > 0:
+            zdot(ts, xs, zs, ref, tauc, taua, cp, mp, dz)
+        if nzo > 0:
+            obs(ts, xs, os, taua, op, mp, dzo)
+        store(Kz, i, dz)
+        store(Ko, i, dzo)
+    store(Kp, i, dxp)
+    store(Ka, i, dxa)
+    return lim
+
+
+@kernel
+def account(t, h, last, at_limit, S, P, W, I, acc):
+    """Accumulate the metrics of the sample at ``t`` (stage 0 of its step; Θ already in ``W``);
+    ``last``: the final sample, whose tau is not applied."""
+    xp, tauc, flags = S[0], S[6], S[9]
+    mpar = P[7]
+    tau, ref, theta, theta_hat = W[8], W[10], W[12], W[13]
+    obs_err = -1.0
+    if I[I_NZO] > 0:
+        obs_err = max(abs(theta[0] - theta_hat[0]), abs(theta[1] - theta_hat[1]),
+                      abs(theta[2] - theta_hat[2]))
+    sat = flags[0] != 0.0 or at_limit != 0.0
+    accumulate(acc, mpar, t, h, xp[0] - ref[0], xp[1] - ref[1], xp[2] - ref[2], tau,
+               not last, obs_err, tauc, xp, sat)
+
+
+@kernel
+def guard(S, W, I, bound):
+    """(status, index) of the new state in ``W`` (:func:`check` through [xp, xa, z, zo]; the
+    discrete controller and observer states in the sampled loop)."""
+    continuous = I[I_SAMPLED] == 0
+    status, bad = check(W[0], bound)
+    if status == OK:
+        status, bad = check(W[1], bound)
+        bad += 6
+    if status == OK:
+        status, bad = check(W[2] if continuous else S[2], bound)
+        bad += 6 + S[1].shape[0]
+    if status == OK:
+        status, bad = check(W[3] if continuous else S[3], bound)
+        bad += 6 + S[1].shape[0] + I[I_NZC]
+    return status, bad
+
+
+@kernel
+def accept(S, W, I):
+    """The new state in ``W`` becomes the state (after :func:`guard`)."""
+    copy_into(S[0], W[0])
+    copy_into(S[1], W[1])
+    if I[I_SAMPLED] == 0:
+        copy_into(S[2], W[2])
+        copy_into(S[3], W[3])
+
+
+@kernel
 def control_instant(k, t, T, S, P, W, KW, I, AB, c, ref,
                     hydro, matrices, allocate, estimate, law, zdot, obs, ostep):
     """One control instant at step ``k`` (time ``t``, period ``T``): advance the controller and
@@ -341,8 +428,9 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
     counts through ``[xp, xa, z, zo]``. ``AB`` is the Butcher matrix with the weights appended as
     its last row, ``c`` the nodes.
 
-    The component kernels are called in this function's body only (one call site each): calling a
-    first-class function from an inlined helper costs reference-count traffic on every array.
+    The phases of a step that the lock-step lanes share (:mod:`usvtrack.sim.lanes`) are kernels of
+    their own: :func:`control_instant`, :func:`stage_rates`, :func:`account`, :func:`guard` and
+    :func:`accept`.
     """
     xp, xa, z, zo, xhat_prev, refh, tauc, taua, cmd, flags, queue, ss, es, ev, ext = S
     mp, ap, cp, op, sp, ep, vp, mpar = P
@@ -352,8 +440,7 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
     Kp, Ka, Kz, Ko = KW
     nzc, nzo, m, log_every = I[I_NZC], I[I_NZO], I[I_M], I[I_LOG_EVERY]
     sensing, estimating = I[I_SENSORS] != 0, I[I_ESTIMATOR] != 0
-    environment, ideal_act = I[I_ENV] != 0, I[I_IDEAL_ACT] != 0
-    log_cmd, disturbed = I[I_LOG_CMD] != 0, I[I_DIST] != 0
+    environment, log_cmd, disturbed = I[I_ENV] != 0, I[I_LOG_CMD] != 0, I[I_DIST] != 0
     continuous = I[I_SAMPLED] == 0
     s = c.shape[0]
     T = m * h                       # control period
@@ -379,7 +466,6 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
                                 hydro, matrices, allocate, estimate, law, zdot, obs, ostep)
             activate(k, S, I)
         # Runge-Kutta stages (stage 0 is the sample itself)
-        at_limit = 0.0
         for i in range(s):
             combine(xp, Kp, AB, i, i, h, xs)
             combine(xa, Ka, AB, i, i, h, xas)
@@ -391,49 +477,16 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
                 disturbance_at(ts, dp, d, cache)
             if continuous and nzc > 0:
                 reference_at(ts, rp, ref, cache)
-            if ideal_act:
-                for j in range(3):
-                    tau[j] = cmd[j]
-            else:
-                lim_i = forces(xas, cmd, xs, ap, tau)
-                adot(xas, cmd, xs, ap, dxa)
-                if i == 0:
-                    at_limit = lim_i
-            if environment:
-                env_mod.evaluate(ts, xs, vp, ev, eo)
-                for j in range(3):
-                    tau[j] += eo[env_mod.TAU + j]
-                n1, n2, n3 = hydro(xs[3] - eo[env_mod.NU_C], xs[4] - eo[env_mod.NU_C + 1],
-                                   xs[5] - eo[env_mod.NU_C + 2], mp)
-                accelerations(xs, tau, d, n1, n2, n3, mp, dxp)                  # E4, E5, E10
-                for j in range(3):
-                    dxp[3 + j] += eo[env_mod.DNU_C + j]                          # docs: N3
-            else:
-                n1, n2, n3 = hydro(xs[3], xs[4], xs[5], mp)
-                accelerations(xs, tau, d, n1, n2, n3, mp, dxp)                  # E4, E5, E10
-            if continuous:
-                if nzc > 0:
-                    zdot(ts, xs, zs, ref, tauc, taua, cp, mp, dz)
-                if nzo > 0:
-                    obs(ts, xs, os, taua, op, mp, dzo)
-                store(Kz, i, dz)
-                store(Ko, i, dzo)
-            store(Kp, i, dxp)
-            store(Ka, i, dxa)
+            lim_i = stage_rates(i, ts, S, P, W, KW, I, hydro, adot, forces, zdot, obs)
             if i > 0:
                 continue
+            at_limit = lim_i
             # sample bookkeeping at t_k: Θ, metrics, log
             logging = log_every > 0 and (last or relog or k % log_every == 0)
             if nzo > 0 or logging:
                 lumped_disturbance(xp, dxp, taua, mp, theta)                    # E25
             if not relog:
-                obs_err = -1.0
-                if nzo > 0:
-                    obs_err = max(abs(theta[0] - theta_hat[0]), abs(theta[1] - theta_hat[1]),
-                                  abs(theta[2] - theta_hat[2]))
-                sat = flags[0] != 0.0 or at_limit != 0.0
-                accumulate(acc, mpar, t, h, xp[0] - ref[0], xp[1] - ref[1], xp[2] - ref[2], tau,
-                           not last, obs_err, tauc, xp, sat)
+                account(t, h, last, at_limit, S, P, W, I, acc)
             if logging:
                 log[row, 0] = t
                 j = put(log, row, 1, xp)
@@ -469,16 +522,7 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
         if continuous:
             combine(z, Kz, AB, s, s, h, zs)
             combine(zo, Ko, AB, s, s, h, os)
-        status, bad = check(xs, max_state)
-        if status == OK:
-            status, bad = check(xas, max_state)
-            bad += 6
-        if status == OK:
-            status, bad = check(zs if continuous else z, max_state)
-            bad += 6 + xa.shape[0]
-        if status == OK:
-            status, bad = check(os if continuous else zo, max_state)
-            bad += 6 + xa.shape[0] + nzc
+        status, bad = guard(S, W, I, max_state)
         if status != OK:
             if log_every > 0 and k % log_every != 0:
                 relog = True
@@ -486,11 +530,7 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
                 cache[1] = np.nan
                 continue
             return status, k, bad, row
-        copy_into(xp, xs)
-        copy_into(xa, xas)
-        if continuous:
-            copy_into(z, zs)
-            copy_into(zo, os)
+        accept(S, W, I)
         if environment:
             env_mod.advance(k, h, xp, vp, ev)
         k += 1

@@ -1,0 +1,186 @@
+"""Lock-step batches: :data:`LANES` runs advance together, with the loop over runs innermost.
+
+:func:`run_batch` of :mod:`usvtrack.sim.batch` runs each run's loop to its end, one after another
+on each thread: the code is scalar and each step waits for the one before. Here a block of
+``LANES`` runs takes each step together. Every array is struct-of-arrays, ``(n, LANES)``, on the
+stack (:func:`usvtrack._jit.stack_matrix`), and every phase of the step is a loop over the lanes
+that calls the same component kernels on the lane's column (``X[:, l]``). With the kernels inlined
+(the specialised loop, :mod:`usvtrack.sim.special`) and the sizes literal, a phase is straight-line
+code in the lane index, which LLVM's loop vectoriser packs into SIMD registers; phases it cannot
+pack (signal evaluation, the metrics) run as scalar loops over the lanes.
+
+Each lane performs exactly the floating-point operations of the single-run loop's continuous
+path (:func:`usvtrack.sim.kernel.run`, in the same order; libm's sine and cosine are called per
+lane), so its results are bit-identical to a single run and do not depend on the block, the batch
+width or the threads. A lane that reaches its last step or diverges stops: its state is no longer
+committed and its metrics no longer accumulate, while the other lanes go on. Past the end of the
+batch the last run is repeated in the spare lanes and its copies are discarded.
+
+Which runs: the continuous loop only (the paper's ideal timing: no ``rate``, ``delay`` or sensors,
+so the law acts at every step) without the environment (:func:`eligible`); the sampled loop keeps
+the scalar batch. ``lane_block`` and ``run_lanes`` are templates: :mod:`usvtrack.sim.special`
+writes them, with the components bound and the array shapes of a group of runs, into a generated
+module (see :func:`usvtrack.sim.special.lanes`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import prange
+
+from .._jit import kernel
+from ..model import lumped_disturbance
+from .kernel import (I_DIST, I_ENV, I_NZC, I_NZO, I_SAMPLED, I_SENSORS, OK, accept, account,
+                     control_instant, disturbance_at, guard, reference_at, stage_rates)
+
+#: Runs per block: 4 doubles fill an AVX2 register; 8 give the vectoriser two registers per value
+#: to interleave (docs/architecture.md, performance note 9).
+LANES = 8
+#: Rows of the per-lane scalars (``V`` of :func:`lane_block`).
+V_H, V_T, V_N, V_BOUND, V_ALIVE, V_LIMIT, V_CODE, V_STEP, V_BAD = range(9)
+V_SIZE = 9
+#: Written for each group of runs by :func:`usvtrack.sim.special.lanes_source`: the stack arrays
+#: ``(SL, PL, WL, KWL, ACCL, V, INC)`` and the column views of lane ``l``.
+soa_arrays = lane_views = None
+
+
+def eligible(I) -> bool:
+    """Whether runs of the integer layout ``I`` can run in lock-step lanes: the continuous loop
+    (no rate, delay or sensors) without the environment."""
+    return I[I_SAMPLED] == 0 and I[I_SENSORS] == 0 and I[I_ENV] == 0
+
+
+@kernel
+def combine_lanes(X, KX, AB, i, n, H, OUT, INC):
+    """:func:`usvtrack.sim.kernel.combine` of every lane: ``OUT[:, l] = X[:, l] + H[l] * sum_m
+    AB[i, m] KX[m, :, l]`` with the same operations in the same order per lane (``INC``: work
+    space of one row)."""
+    for j in range(X.shape[0]):
+        for l in range(X.shape[1]):
+            INC[l] = 0.0
+        for m in range(n):
+            a = AB[i, m]
+            if a != 0.0:
+                for l in range(X.shape[1]):
+                    INC[l] += a * KX[m, j, l]
+        for l in range(X.shape[1]):
+            OUT[j, l] = X[j, l] + H[l] * INC[l]
+
+
+@kernel
+def sample(t, h, last, at_limit, S, P, W, I, acc):
+    """Θ (E25, with an observer) and the metrics of the sample at ``t``, as the single-run loop
+    computes them without a log."""
+    if I[I_NZO] > 0:
+        lumped_disturbance(S[0], W[4], S[7], P[0], W[12])
+    account(t, h, last, at_limit, S, P, W, I, acc)
+
+
+def lane_block(r0, S, n_steps, h, AB, c, P, Q, I, max_state, ACC, status,
+               hydro, matrices, allocate, adot, forces, estimate, law, zdot, obs, ostep):
+    """Runs ``r0 ... r0 + LANES - 1`` of a batch (as :func:`usvtrack.sim.batch.run_batch`) in
+    lock-step. ``soa_arrays`` and ``lane_views`` are written by the generator for the batch's
+    shapes."""
+    R = n_steps.shape[0]
+    nl = min(LANES, R - r0)
+    SL, PL, WL, KWL, ACCL, V, INC = soa_arrays()
+    ref, d, cache = WL[10], WL[11], WL[15]
+    rp, dp = Q
+    nzc, disturbed = I[I_NZC], I[I_DIST] != 0
+    s = c.shape[0]
+    kmax = 0
+    for l in range(LANES):
+        r = r0 + min(l, nl - 1)
+        for j in range(len(S)):
+            for q in range(S[j].shape[1]):
+                SL[j][q, l] = S[j][r, q]
+        for j in range(len(P)):
+            for q in range(P[j].shape[1]):
+                PL[j][q, l] = P[j][r, q]
+        for q in range(ACC.shape[1]):
+            ACCL[q, l] = ACC[r, q]
+        V[V_H, l], V[V_N, l], V[V_BOUND, l] = h[r], n_steps[r], max_state[r]
+        V[V_ALIVE, l], V[V_LIMIT, l] = 1.0, 0.0
+        V[V_CODE, l], V[V_STEP, l], V[V_BAD, l] = OK, 0.0, 0.0
+        kmax = max(kmax, n_steps[r])
+        cache[0, l] = np.nan
+        cache[1, l] = np.nan
+        for j in range(3):
+            d[j, l] = 0.0
+    Kp, Ka, Kz, Ko = KWL
+    xp, xa, z, zo = SL[0], SL[1], SL[2], SL[3]
+    xs, xas, zs, os = WL[0], WL[1], WL[2], WL[3]
+    for k in range(kmax + 1):
+        alive = 0
+        for l in range(LANES):                 # the sample: signals (scalar)
+            if V[V_ALIVE, l] != 0.0:
+                alive += 1
+                t = 0.0 + k * V[V_H, l]
+                V[V_T, l] = t
+                r = r0 + min(l, nl - 1)
+                reference_at(t, rp[r], ref[:, l], cache[:, l])
+                if disturbed:
+                    disturbance_at(t, dp[r], d[:, l], cache[:, l])
+        if alive == 0:
+            break
+        for l in range(LANES):                 # the control instant (vectorised)
+            Sl, Pl, Wl, KWl = lane_views(l, SL, PL, WL, KWL)
+            control_instant(k, V[V_T, l], V[V_H, l], Sl, Pl, Wl, KWl, I, AB, c, Wl[10])
+        for i in range(s):                     # Runge-Kutta stages
+            combine_lanes(xp, Kp, AB, i, i, V[V_H], xs, INC)
+            combine_lanes(xa, Ka, AB, i, i, V[V_H], xas, INC)
+            combine_lanes(z, Kz, AB, i, i, V[V_H], zs, INC)
+            combine_lanes(zo, Ko, AB, i, i, V[V_H], os, INC)
+            if disturbed or nzc > 0:
+                for l in range(LANES):         # signals at the stage (scalar)
+                    if V[V_ALIVE, l] != 0.0:
+                        ts = 0.0 + (k + c[i]) * V[V_H, l]
+                        r = r0 + min(l, nl - 1)
+                        if disturbed:
+                            disturbance_at(ts, dp[r], d[:, l], cache[:, l])
+                        if nzc > 0:
+                            reference_at(ts, rp[r], ref[:, l], cache[:, l])
+            for l in range(LANES):             # plant, actuator, controller, observer rates
+                Sl, Pl, Wl, KWl = lane_views(l, SL, PL, WL, KWL)
+                V[V_LIMIT, l] = stage_rates(i, 0.0 + (k + c[i]) * V[V_H, l], Sl, Pl, Wl, KWl, I,
+                                            hydro, adot, forces, zdot, obs)   # stage 0's is used
+            if i > 0:
+                continue
+            for l in range(LANES):             # sample bookkeeping at t_k: Θ, metrics (scalar)
+                if V[V_ALIVE, l] != 0.0:
+                    Sl, Pl, Wl, KWl = lane_views(l, SL, PL, WL, KWL)
+                    last = k == V[V_N, l]
+                    sample(V[V_T, l], V[V_H, l], last, V[V_LIMIT, l], Sl, Pl, Wl, I, ACCL[:, l])
+                    if last:
+                        V[V_ALIVE, l] = 0.0
+                        V[V_STEP, l] = k
+        # the step, guarded; only living lanes commit
+        combine_lanes(xp, Kp, AB, s, s, V[V_H], xs, INC)
+        combine_lanes(xa, Ka, AB, s, s, V[V_H], xas, INC)
+        combine_lanes(z, Kz, AB, s, s, V[V_H], zs, INC)
+        combine_lanes(zo, Ko, AB, s, s, V[V_H], os, INC)
+        for l in range(LANES):
+            if V[V_ALIVE, l] != 0.0:
+                Sl, Pl, Wl, KWl = lane_views(l, SL, PL, WL, KWL)
+                code, bad = guard(Sl, Wl, I, V[V_BOUND, l])
+                if code == OK:
+                    accept(Sl, Wl, I)
+                else:
+                    V[V_ALIVE, l] = 0.0
+                    V[V_CODE, l], V[V_STEP, l], V[V_BAD, l] = code, k, bad
+    for l in range(nl):
+        for q in range(ACC.shape[1]):
+            ACC[r0 + l, q] = ACCL[q, l]
+        status[r0 + l, 0] = int(V[V_CODE, l])
+        status[r0 + l, 1] = int(V[V_STEP, l])
+        status[r0 + l, 2] = int(V[V_BAD, l])
+
+
+def run_lanes(S, n_steps, h, AB, c, P, Q, I, max_state, ACC, status,
+              hydro, matrices, allocate, adot, forces, estimate, law, zdot, obs, ostep):
+    """:func:`usvtrack.sim.batch.run_batch` in lock-step blocks of :data:`LANES` runs, one block
+    per thread at a time."""
+    R = n_steps.shape[0]
+    for b in prange((R + LANES - 1) // LANES):
+        lane_block(b * LANES, S, n_steps, h, AB, c, P, Q, I, max_state, ACC, status,
+                   hydro, matrices, allocate, adot, forces, estimate, law, zdot, obs, ostep)

@@ -1,0 +1,94 @@
+"""Lock-step lanes (usvtrack.sim.lanes) against the scalar batch: the same numbers, bit for bit,
+whatever the batch width, the threads or a diverging neighbour."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+
+from conftest import same_metrics, scenario_dict
+from usvtrack import load_scenario
+from usvtrack._jit import DISABLED
+from usvtrack.sim import batch as B
+from usvtrack.sim import lanes as L
+from usvtrack.sim import special
+from usvtrack.sim.simulate import prepare
+
+pytestmark = pytest.mark.skipif(DISABLED, reason="the lock-step lanes need the JIT")
+
+#: Continuous loops of three kinds: no controller or observer state (PD on a harmonic reference
+#: and disturbance), controller and observer states with switching laws (PTC-FTTCS + PTC-SMO,
+#: tanh and square roots), actuator dynamics (thrusters) on the Otter.
+CASES = {
+    "pd": scenario_dict("ellipse", "pd", "tv1", t_end=0.3, dt=1e-3),
+    "ptc_smo": scenario_dict("line", "ptc_fttcs", "tv1", t_end=0.03, dt=1e-4),
+    "otter_thrusters": scenario_dict("line", "pd", t_end=0.3, dt=1e-3, vessel={"model": "otter"},
+                                     actuators={"kind": "thrusters"}),
+}
+
+
+def runs(case: str, n: int, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    base = CASES[case]
+    return [load_scenario({**base, "initial": {"eta": rng.uniform(-2, 2, 3).tolist(),
+                                               "nu": rng.uniform(-0.2, 0.2, 3).tolist()}})
+            for _ in range(n)]
+
+
+def by_lanes(scs):
+    """Metrics of ``scs`` from the lanes kernel itself (any width, even 1)."""
+    preps = [prepare(sc) for sc in scs]
+    fast = special.lanes(preps[0])
+    return B._run_group(preps, lambda *args: fast(*args[:-len(special.COMPONENTS)]))
+
+
+@pytest.fixture
+def restore_threads():
+    before = numba.get_num_threads()
+    yield
+    numba.set_num_threads(before)
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+def test_lanes_equal_the_scalar_batch_at_every_width(case, restore_threads):
+    scs = runs(case, 11)                     # one full block of 8 and one of 3 with 5 spare lanes
+    assert L.eligible(prepare(scs[0]).I)
+    scalar = B.simulate_many(scs, threads=2, loop="generic")
+    assert not any(m["diverged"] for m in scalar)
+    assert all(same_metrics(a, b) for a, b in zip(scalar, B.simulate_many(scs, threads=2, loop="specialised")))
+    numba.set_num_threads(1)
+    for width in (1, 3, 8):
+        parts = [m for i in range(0, len(scs), width) for m in by_lanes(scs[i:i + width])]
+        assert all(same_metrics(a, b) for a, b in zip(scalar, parts)), width
+
+
+def test_a_wide_batch_and_a_divergence_stay_in_their_lanes(restore_threads):
+    """64 runs (8 blocks over 2 threads): run 5 diverges at once (|x| > 1), run 12 after a few
+    steps (it starts 1e-4 m inside its bound, moving outwards), run 20 lasts longer than the
+    others. Every lane still gives its scalar run's numbers."""
+    scs = runs("pd", 64, seed=1)
+    scs[5] = scs[5].updated({"simulation.max_state": 1.0})
+    scs[12] = scs[12].updated({"initial.eta": [2.4999, 0.0, 0.0], "initial.nu": [1.0, 0.0, 0.0],
+                               "simulation.max_state": 2.5})
+    scs[20] = scs[20].updated({"simulation.t_end": 0.4})
+    scalar = B.simulate_many(scs, threads=2, loop="generic")
+    assert scalar[5]["diverged"] and scalar[12]["diverged"]
+    assert not any(m["diverged"] for i, m in enumerate(scalar) if i not in (5, 12))
+    lanes = B.simulate_many(scs, threads=2, loop="specialised")
+    for a, b in zip(scalar, lanes):
+        assert same_metrics(a, b), (a, b)
+    assert lanes[5]["message"] == scalar[5]["message"] and lanes[12]["steps"] == scalar[12]["steps"]
+
+
+def test_which_runs_take_the_lanes():
+    pd = load_scenario(CASES["pd"])
+    p = prepare(pd)
+    assert special.use_lanes("specialised", p, 1) and not special.use_lanes("generic", p, 1)
+    assert special.use_lanes("auto", p, special.AUTO_STEPS)
+    sampled = prepare(pd.updated({"controller.rate": 50.0}))
+    windy = prepare(pd.updated({"environment.wind.speed": 2.0}))
+    assert not L.eligible(sampled.I) and not special.use_lanes("specialised", sampled, 1)
+    assert not L.eligible(windy.I) and not special.use_lanes("specialised", windy, 1)
+    with pytest.raises(ValueError, match="continuous loop"):
+        special.lanes(sampled)
