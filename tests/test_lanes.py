@@ -50,13 +50,15 @@ def restore_threads():
     numba.set_num_threads(before)
 
 
-@pytest.mark.parametrize("case", sorted(CASES))
+#: PTC-FTTCS + PTC-SMO's lanes take about 5 minutes to compile: marked slow, not run by
+#: ``make test`` (run it with ``pytest -m slow tests/test_lanes.py``).
+@pytest.mark.parametrize("case", ["otter_thrusters", "pd", pytest.param("ptc_smo", marks=pytest.mark.slow)])
 def test_lanes_equal_the_scalar_batch_at_every_width(case, restore_threads):
     scs = runs(case, 11)                     # one full block of 8 and one of 3 with 5 spare lanes
     assert L.eligible(prepare(scs[0]).I)
     scalar = B.simulate_many(scs, threads=2, loop="generic")
     assert not any(m["diverged"] for m in scalar)
-    assert all(same_metrics(a, b) for a, b in zip(scalar, B.simulate_many(scs, threads=2, loop="specialised")))
+    assert all(same_metrics(a, b) for a, b in zip(scalar, B.simulate_many(scs, threads=2, loop="lanes")))
     numba.set_num_threads(1)
     for width in (1, 3, 8):
         parts = [m for i in range(0, len(scs), width) for m in by_lanes(scs[i:i + width])]
@@ -75,7 +77,7 @@ def test_a_wide_batch_and_a_divergence_stay_in_their_lanes(restore_threads):
     scalar = B.simulate_many(scs, threads=2, loop="generic")
     assert scalar[5]["diverged"] and scalar[12]["diverged"]
     assert not any(m["diverged"] for i, m in enumerate(scalar) if i not in (5, 12))
-    lanes = B.simulate_many(scs, threads=2, loop="specialised")
+    lanes = B.simulate_many(scs, threads=2, loop="lanes")
     for a, b in zip(scalar, lanes):
         assert same_metrics(a, b), (a, b)
     assert lanes[5]["message"] == scalar[5]["message"] and lanes[12]["steps"] == scalar[12]["steps"]
@@ -84,11 +86,12 @@ def test_a_wide_batch_and_a_divergence_stay_in_their_lanes(restore_threads):
 def test_which_runs_take_the_lanes():
     pd = load_scenario(CASES["pd"])
     p = prepare(pd)
-    assert special.use_lanes("specialised", p, 1) and not special.use_lanes("generic", p, 1)
-    assert special.use_lanes("auto", p, special.AUTO_STEPS)
+    assert special.use_lanes("lanes", p)
+    assert not any(special.use_lanes(loop, p) for loop in ("auto", "specialised", "generic"))
     sampled = prepare(pd.updated({"controller.rate": 50.0}))
     windy = prepare(pd.updated({"environment.wind.speed": 2.0}))
-    assert not L.eligible(sampled.I) and not special.use_lanes("specialised", sampled, 1)
-    assert not L.eligible(windy.I) and not special.use_lanes("specialised", windy, 1)
+    assert not L.eligible(sampled.I) and not special.use_lanes("lanes", sampled)
+    assert not L.eligible(windy.I) and not special.use_lanes("lanes", windy)
+    assert special.use_specialised("lanes", sampled, 1)      # the rest of a "lanes" run: specialised
     with pytest.raises(ValueError, match="continuous loop"):
         special.lanes(sampled)

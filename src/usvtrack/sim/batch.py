@@ -2,7 +2,8 @@
 
 ``simulate_many`` prepares every scenario, groups those that share their component kernels and
 array layout, and runs each group through :func:`run_batch`, a ``prange`` over runs that calls the
-single-run loop without logging. Each run is independent and deterministic, so results do not
+single-run loop without logging (or, with ``loop="lanes"``, groups of continuous runs through the
+lock-step lanes of :mod:`usvtrack.sim.lanes`). Each run is independent and deterministic, so results do not
 depend on the number of threads or on how runs are grouped. Only metrics come back (see
 :mod:`usvtrack.metrics`).
 """
@@ -147,8 +148,10 @@ def simulate_many(scenarios: Sequence["Scenario"], *, threads: int | None = None
         Numba threads to use (default: all).
     progress : callable, optional
         Called with the number of runs finished after each group.
-    loop : {"auto", "specialised", "generic"}, optional
-        Which compiled loop runs (:mod:`usvtrack.sim.special`); the results are the same.
+    loop : {"auto", "specialised", "lanes", "generic"}, optional
+        Which compiled loop runs (:mod:`usvtrack.sim.special`); with ``"lanes"``, groups of
+        continuous runs advance in lock-step lanes (:mod:`usvtrack.sim.lanes`). The results are the
+        same, bit for bit.
 
     Returns
     -------
@@ -178,7 +181,7 @@ def _kernel(group: list[Prepared], loop: str | None):
     from . import special
 
     steps = sum(p.n_steps for p in group)
-    if len(group) > 1 and special.use_lanes(loop, group[0], steps):
+    if len(group) > 1 and special.use_lanes(loop, group[0]):
         fast = special.lanes(group[0])
     elif special.use_specialised(loop, group[0], steps):
         fast = special.batched(group[0])

@@ -201,7 +201,7 @@ def simulate(scenario: Scenario, *, progress: Callable[[int, int], None] | None 
         What to run (see :func:`usvtrack.load_scenario`).
     progress : callable, optional
         Called as ``progress(steps_done, steps_total)`` between chunks of the compiled loop.
-    loop : {"auto", "specialised", "generic"}, optional
+    loop : {"auto", "specialised", "lanes", "generic"}, optional
         Which compiled loop runs (:mod:`usvtrack.sim.special`); the result is the same.
     log : bool
         ``False``: metrics only, no time series (the columns are empty).

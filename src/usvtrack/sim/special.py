@@ -13,9 +13,10 @@ the generated file, whose name is a hash of the components' identities and sourc
 directory is already keyed by usvtrack's own sources and Numba's version).
 
 Which loop runs (``loop=`` of :func:`usvtrack.simulate` and :func:`usvtrack.sim.batch.simulate_many`,
-or the environment variable ``USVTRACK_LOOP``): ``"specialised"``, ``"generic"``, or ``"auto"``
-(default): the specialised loop if it is already compiled on this machine or the work is long
-enough to pay for compiling it (:data:`AUTO_STEPS`), else the general one. Without JIT
+or the environment variable ``USVTRACK_LOOP``): ``"specialised"``, ``"generic"``, ``"lanes"``
+(the specialised loop, and batches of continuous runs in lock-step lanes: :mod:`usvtrack.sim.lanes`)
+or ``"auto"`` (default): the specialised loop if it is already compiled on this machine or the
+work is long enough to pay for compiling it (:data:`AUTO_STEPS`), else the general one. Without JIT
 (``NUMBA_DISABLE_JIT=1``) both are the same Python code, and the general loop is used.
 """
 
@@ -51,7 +52,7 @@ _SOURCES = ((K, ("control_instant", "control_step", "run", "stage_rates")),
 #: and PTC-FTTCS + PTC-SMO ideal loops) and it runs 1.1-1.7x the general loop, so it pays back
 #: after 1-4 minutes of work.
 AUTO_STEPS = 200_000_000
-LOOPS = ("auto", "specialised", "generic")
+LOOPS = ("auto", "specialised", "lanes", "generic")
 
 _lock = threading.Lock()
 _loaded: dict[str, object] = {}
@@ -403,17 +404,12 @@ def stepper(p):
     return compiled(mod.step_batch, _signature(B.STEP_SIG), frozen=True)
 
 
-def use_lanes(loop: str | None, p, steps: int) -> bool:
-    """Apply the loop policy to a batch of ``steps`` integration steps shaped like prepared run
-    ``p``: the lock-step lanes wherever the specialised loop would run and the runs are
-    :func:`usvtrack.sim.lanes.eligible` ("auto": if they are compiled or the work is long)."""
-    loop = choice(loop)
-    if _jit.DISABLED or loop == "generic" or not L.eligible(p.I):
-        return False
-    if loop == "specialised":
-        return True
-    name = _lanes_name(p, structure(p.I, p.tableau), _lane_shapes(p))
-    return steps >= AUTO_STEPS or name in _loaded or _on_disk(name, "run_lanes")
+def use_lanes(loop: str | None, p) -> bool:
+    """Whether a batch shaped like prepared run ``p`` runs in lock-step lanes: asked for
+    (``loop="lanes"``) and :func:`usvtrack.sim.lanes.eligible`. Not by default: measured, they gain
+    1.0-1.7x over the specialised scalar batch (PTC-FTTCS + PTC-SMO 1.0x, PD 1.4-1.7x) for a
+    compile of 1-5 minutes."""
+    return not _jit.DISABLED and choice(loop) == "lanes" and bool(L.eligible(p.I))
 
 
 def use_specialised(loop: str | None, p, steps: int) -> bool:
@@ -421,6 +417,6 @@ def use_specialised(loop: str | None, p, steps: int) -> bool:
     loop = choice(loop)
     if _jit.DISABLED or loop == "generic":
         return False
-    if loop == "specialised":
+    if loop in ("specialised", "lanes"):
         return True
     return steps >= AUTO_STEPS or is_cached(p.functions, structure(p.I, p.tableau))
