@@ -16,11 +16,12 @@ width or the threads. A lane that reaches its last step or diverges stops: its s
 committed and its metrics no longer accumulate, while the other lanes go on. Past the end of the
 batch the last run is repeated in the spare lanes and its copies are discarded.
 
-Which runs: the continuous loop only (the paper's ideal timing: no ``rate``, ``delay`` or sensors,
-so the law acts at every step) without the environment (:func:`eligible`); the sampled loop keeps
-the scalar batch. ``lane_block`` and ``run_lanes`` are templates: :mod:`usvtrack.sim.special`
-writes them, with the components bound and the array shapes of a group of runs, into a generated
-module (see :func:`usvtrack.sim.special.lanes`).
+Which runs: asked for with ``loop="lanes"`` (they gain 1.0-1.7x over the specialised scalar batch
+for a compile of 1-5 minutes), the continuous loop only (the paper's ideal timing: no ``rate``,
+``delay`` or sensors, so the law acts at every step) without the environment (:func:`eligible`);
+the sampled loop keeps the scalar batch. ``lane_block`` and ``run_lanes`` are templates:
+:mod:`usvtrack.sim.special` writes them, with the components bound and the array shapes of a group
+of runs, into a generated module (see :func:`usvtrack.sim.special.lanes`).
 """
 
 from __future__ import annotations
@@ -33,8 +34,8 @@ from ..model import lumped_disturbance
 from .kernel import (I_DIST, I_ENV, I_NZC, I_NZO, I_SAMPLED, I_SENSORS, OK, accept, account,
                      control_instant, disturbance_at, guard, reference_at, stage_rates)
 
-#: Runs per block: 4 doubles fill an AVX2 register; 8 give the vectoriser two registers per value
-#: to interleave (docs/architecture.md, performance note 9).
+#: Runs per block: two AVX2 registers of 4 doubles per value (a width of 4 was not measured
+#: against it; docs/architecture.md, "Lock-step lanes").
 LANES = 8
 #: Rows of the per-lane scalars (``V`` of :func:`lane_block`).
 V_H, V_T, V_N, V_BOUND, V_ALIVE, V_LIMIT, V_CODE, V_STEP, V_BAD = range(9)
