@@ -3,9 +3,9 @@
 ``simulate_many`` prepares every scenario, groups those that share their component kernels and
 array layout, and runs each group through :func:`run_batch`, a ``prange`` over runs that calls the
 single-run loop without logging (or, with ``loop="lanes"``, groups of continuous runs through the
-lock-step lanes of :mod:`usvtrack.sim.lanes`). Each run is independent and deterministic, so results do not
-depend on the number of threads or on how runs are grouped. Only metrics come back (see
-:mod:`usvtrack.metrics`).
+lock-step lanes of :mod:`usvtrack.sim.lanes`). Each run is independent and deterministic, so
+results do not depend on the number of threads or on how runs are grouped. Only metrics come back
+(see :mod:`usvtrack.metrics`).
 """
 
 from __future__ import annotations
