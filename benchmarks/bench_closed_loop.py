@@ -183,7 +183,7 @@ def lock_step(n, runs, repeat):
     print(f"{'loop':42s} {'lanes':>5s} {'run-steps/s':>12s} {'vs scalar batch':>15s} {'max |diff|':>10s}")
     scalar = best_rate(lambda: hand_batch_pd(E0, n), runs * n, repeat)
     print(f"{'hand scalar batch (prange of pd_line)':42s} {'-':>5s} {scalar:>12,.0f} {1.0:>15.2f} {0.0:>10.1e}")
-    for label, batch in (("hand lanes, libm sin/cos", lanes_libm), ("hand lanes, vectorisable sin/cos", lanes_poly)):
+    for label, batch in (("hand lanes, usvtrack.trig sin/cos", lanes_poly), ("hand lanes, libm sin/cos", lanes_libm)):
         for B in (4, 8, 16):
             diff = float(np.max(np.abs(batch(E0, 200, B) - ref)))
             rate = best_rate(lambda: batch(E0, n, B), runs * n, repeat)

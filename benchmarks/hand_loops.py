@@ -20,6 +20,8 @@ import math
 import numpy as np
 from numba import njit
 
+from usvtrack.trig import cos, sincos
+
 # Cybership II, paper_table2 (SPEC §2.2), derived M (E6/E7)
 M11, M22, M23, M33 = 25.8, 33.8, 1.0948, 2.76
 _DET = M22 * M33 - M23 * M23
@@ -46,7 +48,7 @@ def hydro(u, v, r):
 @njit(inline="always")
 def plant(psi, u, v, r, X, Y, N, dx, dy, dpsi):
     """eta_dot and nu_dot of E4/E5 with the earth-frame disturbance (dx, dy, dpsi) of E10."""
-    cp, sp = math.cos(psi), math.sin(psi)
+    sp, cp = sincos(psi)
     n1, n2, n3 = hydro(u, v, r)
     a1 = I11 * (X - n1)
     a2 = I22 * (Y - n2) + I23 * (N - n3)
@@ -63,7 +65,7 @@ def pd_line(x0, y0, psi0, u0, v0, r0, h, n):
     for k in range(n):
         t = k * h
         xd, yd, pd = SPEED * t, SPEED * t, 0.2 * t + 2.0
-        cp, sp = math.cos(psi), math.sin(psi)
+        sp, cp = sincos(psi)
         ex, ey, ep = x - xd, y - yd, psi - pd
         dx_, dy_ = cp * u - sp * v, sp * u + cp * v
         edx, edy, edp = dx_ - SPEED, dy_ - SPEED, r - 0.2
@@ -137,10 +139,10 @@ def smo_axis(e, bt, theta_hat):
 @njit(inline="always")
 def ptc_rhs(t, psi, u, v, r, o1, o2, o3, o4, o5, o6, X, Y, N):
     """Plant (with tv1, E15) and observer derivatives at time t."""
-    c = math.cos(W_TV * t)
-    dx, dy, dpsi = 24.0 * c - 2.0, 20.0 * c, 3.0 * math.cos(0.3 * math.pi * t) - 2.0
+    c = cos(W_TV * t)
+    dx, dy, dpsi = 24.0 * c - 2.0, 20.0 * c, 3.0 * cos(0.3 * math.pi * t) - 2.0
     p = plant(psi, u, v, r, X, Y, N, dx, dy, dpsi)
-    cp, sp = math.cos(psi), math.sin(psi)
+    sp, cp = sincos(psi)
     m1, m2, m3 = I11 * X, I22 * Y + I23 * N, I23 * Y + I33 * N     # B tau = R M^-1 tau
     b1, b2, b3 = cp * m1 - sp * m2, sp * m1 + cp * m2, m3
     q1 = smo_axis(p[0] - o1, b1, o4)
@@ -158,7 +160,7 @@ def ptc_line_tv1(s0, h, n):
     se, me, eff = 0.0, 0.0, 0.0
     for k in range(n):
         t = k * h
-        cp, sp = math.cos(psi), math.sin(psi)
+        sp, cp = sincos(psi)
         ex, ey, ep = x - SPEED * t, y - SPEED * t, psi - (0.2 * t + 2.0)
         edx, edy, edp = cp * u - sp * v - SPEED, sp * u + cp * v - SPEED, r - 0.2
         w1, w2, w3 = ptc_axis(ex, edx, 0.0, o4), ptc_axis(ey, edy, 0.0, o5), ptc_axis(ep, edp, 0.0, o6)
@@ -199,34 +201,9 @@ def ptc_line_tv1(s0, h, n):
 # ``pd_line_lanes`` advances B runs of the PD closed loop together, struct-of-arrays: the state is
 # a (9, B) array and the whole step (law, four RK4 stages, metrics) is the body of one loop over
 # the lanes, so LLVM's loop vectoriser can pack lanes into SIMD registers. With ``math.sin`` /
-# ``math.cos`` the calls stay scalar (no vector libm without SVML, which PyPI's llvmlite lacks);
-# ``sincos_poly`` is a branch-free sine/cosine that vectorises. Its coefficients are the minimax
-# kernels of fdlibm (Sun Microsystems 1993, k_sin.c / k_cos.c) and the three-part Cody–Waite split
-# of pi/2 (fdlibm e_rem_pio2.c); accurate to 1 ulp for |x| < 1e5, but not bit-identical to libm.
-
-_PIO2_1, _PIO2_2, _PIO2_3 = 1.57079632673412561417e+00, 6.07710050650619224932e-11, 2.02226624879595063154e-21
-S1, S2, S3, S4, S5, S6 = (-1.66666666666666324348e-01, 8.33333333332248946124e-03,
-                          -1.98412698298579493134e-04, 2.75573137070700676789e-06,
-                          -2.50507602534068634195e-08, 1.58969099521155010221e-10)
-C1, C2, C3, C4, C5, C6 = (4.16666666666666019037e-02, -1.38888888888741095749e-03,
-                          2.48015872894767294178e-05, -2.75573143513906633035e-07,
-                          2.08757232129817482790e-09, -1.13596475577881948265e-11)
-
-
-@njit(inline="always")
-def sincos_poly(x):
-    """(sin x, cos x) without branches or calls: x = q pi/2 + r, |r| <= pi/4, polynomials in r."""
-    q = math.floor(x * (2.0 / math.pi) + 0.5)
-    r = ((x - q * _PIO2_1) - q * _PIO2_2) - q * _PIO2_3
-    z = r * r
-    s = r + r * z * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))))
-    c = 1.0 - 0.5 * z + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))))
-    quadrant = q - 4.0 * math.floor(q * 0.25)
-    odd = (quadrant == 1.0) | (quadrant == 3.0)
-    sin_x = c if odd else s
-    cos_x = s if odd else c
-    return (-sin_x if quadrant >= 2.0 else sin_x,
-            -cos_x if (quadrant == 1.0) | (quadrant == 2.0) else cos_x)
+# ``math.cos`` the calls stay scalar (no vector libm: Numba >= 0.62 has no SVML); usvtrack's own
+# ``trig.sincos`` (the sine and cosine of every loop here and of usvtrack's) is plain arithmetic
+# and vectorises.
 
 
 @njit(inline="always")
@@ -285,7 +262,7 @@ def _lanes(sincos):
     return pd_line_lanes
 
 
-#: lock-step PD lanes with libm's sine/cosine (bit-identical to :func:`pd_line`) and with
-#: :func:`sincos_poly` (vectorised; within ~1e-13 of it).
+#: lock-step PD lanes with usvtrack's sine/cosine (bit-identical to :func:`pd_line`) and with
+#: libm's (within ~1e-13 of it): what the lanes would gain without a vectorisable sine/cosine.
+pd_line_lanes_poly = _lanes(sincos)
 pd_line_lanes_libm = _lanes(sincos_libm)
-pd_line_lanes_poly = _lanes(sincos_poly)

@@ -1,8 +1,13 @@
 """Bit-identity: the scenario files that existed before the real-boat loop give the same bits.
 
 ``tests/data/golden.json`` holds a SHA-256 digest of every logged column and the metrics of each
-run, recorded by ``tests/make_golden.py`` with usvtrack 0.1.0 (before vessels, actuators, sensors
-and the environment became components). Columns added since are not in the record.
+run, recorded by ``tests/make_golden.py``. First recorded with usvtrack 0.1.0 (before vessels,
+actuators, sensors and the environment became components); re-recorded once, when the loop's sine
+and cosine became usvtrack's own (:mod:`usvtrack.trig`, issue #12). That change moved the smooth
+laws' columns by at most 1e-10 of each column's scale and those of laws with sign switches (FITSMC,
+FTC-FTTCS with the observer, the sign-form observer) by up to 5e-4 in their chattering inputs; the
+metrics by at most 4e-9, except the diverging as-printed FITSMC ablation (control effort 1.3 %):
+docs/architecture.md, "Sine and cosine".
 """
 
 from __future__ import annotations

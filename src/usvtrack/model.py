@@ -27,7 +27,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import kernel, python
+from ._jit import kernel
+from .trig import sincos
 
 M_ = 0
 MINV = 9
@@ -56,14 +57,14 @@ def pack_head(M: np.ndarray, input_matrix_order: str = "R_Minv") -> np.ndarray:
 @kernel
 def rot(psi, a, b, c):
     """R(psi) (a, b, c): body to earth frame (E4)."""
-    cp, sp = np.cos(psi), np.sin(psi)
+    sp, cp = sincos(psi)
     return cp * a - sp * b, sp * a + cp * b, c
 
 
 @kernel
 def rot_t(psi, a, b, c):
     """R^T(psi) (a, b, c): earth to body frame (E4, E9)."""
-    cp, sp = np.cos(psi), np.sin(psi)
+    sp, cp = sincos(psi)
     return cp * a + sp * b, -sp * a + cp * b, c
 
 
@@ -161,7 +162,9 @@ def lumped_disturbance(x, dx, tau, mp, theta):
 
 def body_velocity(psi, deta):
     """nu = R^T(psi) eta_dot for arrays: the desired body velocity nu_d of E13 when given psi_d."""
-    return np.stack(python(rot_t)(psi, deta[..., 0], deta[..., 1], deta[..., 2]), axis=-1)
+    cp, sp = np.cos(psi), np.sin(psi)          # arrays: NumPy's sine and cosine (rot_t takes scalars)
+    return np.stack((cp * deta[..., 0] + sp * deta[..., 1], -sp * deta[..., 0] + cp * deta[..., 1],
+                     deta[..., 2]), axis=-1)
 
 
 __all__ = ["rot", "rot_t", "skew", "matvec", "cd_apply", "accelerations", "apply_b", "apply_b_inv",

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._jit import kernel
+from .trig import sin, sincos
 from .config import Component
 
 N_COS, N_STEP, N_RAMP, TANGENT = 4, 5, 6, 7
@@ -131,10 +132,10 @@ def _row(t, packed, axis, order):
         if amp != 0.0:
             w = packed[axis, k + 1]
             arg = w * t + packed[axis, k + 2]
-            c = np.cos(arg)
+            s, c = sincos(arg)
             v = v + amp * c
             if order > 0:
-                dv = dv - amp * w * np.sin(arg)
+                dv = dv - amp * w * s
                 ddv = ddv - amp * w * w * c
     k2 = k1 + 3 * int(packed[axis, N_STEP])
     for k in range(k1, k2, 3):                  # smooth steps (T1)
@@ -174,7 +175,7 @@ def _row_jerk(t, packed, axis):
         amp = packed[axis, k]
         if amp != 0.0:
             w = packed[axis, k + 1]
-            j = j + amp * w * w * w * np.sin(w * t + packed[axis, k + 2])
+            j = j + amp * w * w * w * sin(w * t + packed[axis, k + 2])
     k2 = k1 + 3 * int(packed[axis, N_STEP])
     for k in range(k1, k2, 3):
         h = packed[axis, k]
@@ -199,7 +200,7 @@ def _tangent(t, packed, order):
     guide = _row(t, packed, 2, 0)[0]
     _, dx, ddx = _row(t, packed, 0, 1)
     _, dy, ddy = _row(t, packed, 1, 1)
-    cg, sg = np.cos(guide), np.sin(guide)
+    sg, cg = sincos(guide)
     v = guide + np.arctan2(cg * dy - sg * dx, cg * dx + sg * dy)
     speed2 = dx * dx + dy * dy
     cross = dx * ddy - dy * ddx

@@ -22,9 +22,9 @@ loop starts at t = 0 (``t0 = 0``).
 
 from __future__ import annotations
 
-import math
 
 from .._jit import entry, kernel
+from ..trig import cis_tiny, sincos
 from . import current as current_mod
 from . import layout as L
 from . import waves as waves_mod
@@ -32,7 +32,6 @@ from . import wind as wind_mod
 from .component import Environment, Resolved
 from .current import Current
 from .seastates import SEA_STATES
-from .trig import cis_tiny
 from .waves import Waves
 from .wind import Wind
 
@@ -50,7 +49,7 @@ def update(n, x, vp, ev):
     """Environment update ``n`` (time n T_s) at the plant state ``x`` (N1)."""
     t = n * vp[L.T_S]
     psi = x[2]
-    cpsi, spsi = math.cos(psi), math.sin(psi)
+    spsi, cpsi = sincos(psi)
     current_mod.update(n, vp, ev)
     wind_mod.update(n, t, cpsi, spsi, x[3], x[4], vp, ev)
     waves_mod.update(n, t, x[0], x[1], psi, vp, ev)
@@ -65,7 +64,8 @@ def heading(psi, ev):
     """(cos ψ, sin ψ) by rotating the held heading of the last update through ψ − ψ_u (N1)."""
     d = psi - ev[L.PSI_U]
     if abs(d) > _SERIES_LIMIT:
-        return math.cos(psi), math.sin(psi)
+        s, c = sincos(psi)
+        return c, s
     cd, sd = cis_tiny(d)
     cu, su = ev[L.COS_PSI], ev[L.SIN_PSI]
     return cu * cd - su * sd, su * cd + cu * sd

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import ClassVar, Literal
 
 from .._jit import kernel
+from ..trig import sincos
 from ..config import Component, option
 from ..errors import ConfigError
 from . import layout as L
@@ -37,7 +38,8 @@ def update(n, vp, ev):
         ev[L.DV], ev[L.DB] = v - speed, db
         speed, direction = v, direction + db
     ev[L.VC], ev[L.BC] = speed, direction
-    ev[L.VC_N], ev[L.VC_E] = speed * math.cos(direction), speed * math.sin(direction)
+    s, c = sincos(direction)
+    ev[L.VC_N], ev[L.VC_E] = speed * c, speed * s
 
 
 @kernel

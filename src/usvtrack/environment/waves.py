@@ -17,11 +17,11 @@ from typing import ClassVar, Literal
 import numpy as np
 
 from .._jit import kernel
+from ..trig import cis, sincos
 from ..config import Component, option
 from ..errors import ConfigError
 from . import layout as L
 from .spectra import G, WAVE_SPECTRA, tp_minimum, wave_components, wave_directions
-from .trig import cis
 
 #: Heading grid of the load tables: 2.5° steps (linear interpolation in between).
 N_PSI = 144
@@ -94,8 +94,7 @@ def phasors(t, x, y, omega, phase, a_n, a_e, c, s):
     """(c, s) = (cos θ_i, sin θ_i), θ_i = ω_i t + φ_i − k_i·r exactly (N9)."""
     for i in range(c.shape[0]):
         th = omega[i] * t + phase[i] - a_n[i] * x - a_e[i] * y
-        c[i] = math.cos(th)
-        s[i] = math.sin(th)
+        s[i], c[i] = sincos(th)
 
 
 @kernel

@@ -16,6 +16,7 @@ from typing import ClassVar, Literal
 import numpy as np
 
 from .._jit import kernel
+from ..trig import sincos
 from ..config import Component, option
 from ..errors import ConfigError
 from . import layout as L
@@ -95,8 +96,7 @@ def update_gust(n, t, vp, ev):
     total = 0.0
     if n % L.REANCHOR == 0:
         for i in range(m):
-            c[i] = math.cos(omega[i] * t + phase[i])
-            s[i] = math.sin(omega[i] * t + phase[i])
+            s[i], c[i] = sincos(omega[i] * t + phase[i])
     else:
         for i in range(m):
             ci, si = c[i], s[i]

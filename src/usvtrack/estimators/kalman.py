@@ -27,6 +27,7 @@ import numpy as np
 
 from .. import sensors as sensors_mod
 from .._jit import entry, kernel
+from ..trig import sincos
 from ..config import Auto, Vec3, option
 from . import ESTIMATORS, Estimator
 
@@ -125,13 +126,13 @@ def _kalman(T, ss, tau_a, ep, es, x_hat):
         _update(es, n, 0, ipsi, ix, 1.0, ix, 0.0, ss[0], ep[orr])
         _update(es, n, 0, ipsi, iy, 1.0, iy, 0.0, ss[1], ep[orr + 1])
     if ss[F + 2] != 0.0:                                               # body velocity, S14
-        c, s = math.cos(es[ES_X + ipsi]), math.sin(es[ES_X + ipsi])
+        s, c = sincos(es[ES_X + ipsi])
         _update(es, n, 0, ipsi, ix + 1, c, iy + 1, s, ss[3], ep[orr + 3])
         _update(es, n, 0, ipsi, ix + 1, -s, iy + 1, c, ss[4], ep[orr + 4])
     for i in range(4):
         ss[F + i] = 0.0
     psi = es[ES_X + ipsi]
-    c, s = math.cos(psi), math.sin(psi)
+    s, c = sincos(psi)
     xd, yd = es[ES_X + ix + 1], es[ES_X + iy + 1]
     x_hat[0], x_hat[1], x_hat[2] = es[ES_X + ix], es[ES_X + iy], psi
     x_hat[3], x_hat[4], x_hat[5] = c * xd + s * yd, -s * xd + c * yd, es[ES_X + ipsi + 1]   # S15

@@ -21,6 +21,7 @@ import numpy as np
 from .. import rng, signals
 from .. import sensors as sensors_mod
 from .._jit import compiled, entry, float64, int64, kernel
+from ..trig import sincos
 from ..errors import ConfigError
 from ..sim import buffer
 from ..sim import kernel as K
@@ -61,7 +62,7 @@ def observe(xp, zo, k, h, m, n_total, rp, cfg, low, high, action, status, obs, r
     for r in range(R):
         t = k[r] * h
         x, y, psi = xp[r, 0], xp[r, 1], xp[r, 2]
-        cp, sp = math.cos(psi), math.sin(psi)
+        sp, cp = sincos(psi)
         xd = signals.evaluate(t, rp[r], 0, 0)[0]
         yd = signals.evaluate(t, rp[r], 1, 0)[0]
         psid = signals.evaluate(t, rp[r], 2, 0)[0]
