@@ -1,10 +1,11 @@
 """Compiler options and the typed function interfaces of the compiled loop.
 
-Every ``@njit`` in usvtrack goes through :func:`kernel`, so compiler options live in one place.
-Component kernels (controller laws, observers, ...) are *first-class functions*: the simulation loop
-receives them as arguments typed by the signatures below, so one compiled loop serves every
-controller/observer combination and its machine code is cached on disk (``cache=True``).
-Functions are compiled lazily, for exactly their signature, the first time a simulation needs them.
+Every ``@njit`` in usvtrack goes through :func:`kernel`, :func:`scalar_kernel` or :func:`entry`, so
+compiler options live in one place. Component kernels (controller laws, observers, ...) are
+*first-class functions*: the simulation loop receives them as arguments typed by the signatures
+below, so one compiled loop serves every controller/observer combination and its machine code is
+cached on disk (``cache=True``). Functions are compiled lazily, for exactly their signature, the
+first time a simulation needs them.
 
 All kernels run unchanged under ``NUMBA_DISABLE_JIT=1`` (plain Python, for debugging and coverage).
 """
@@ -138,6 +139,15 @@ def kernel(fn):
     return numba.njit(**JIT_OPTIONS, inline="always")(fn)
 
 
+def scalar_kernel(fn):
+    """Decorate a compiled helper of scalars only (no arrays): plain ``numba.njit`` with
+    :data:`JIT_OPTIONS`, inlined by LLVM when its callers are optimised rather than by Numba. With
+    no arrays there is no reference counting to save, and Numba's IR inlining would copy and
+    re-type it at every call site (measured for :func:`usvtrack.trig.sincos`: the first compile of
+    the general loop 90 s -> 127 s, the lanes 66 s -> 92 s; the loop runs as fast either way)."""
+    return numba.njit(**JIT_OPTIONS)(fn)
+
+
 def entry(fn=None, *, parallel: bool = False, nrt: bool | None = None):
     """Decorate a compiled entry point: the loop, a batch, or a component kernel (controller law,
     observer), reached from Python or through a first-class function argument.
@@ -235,6 +245,7 @@ __all__ = [
     "LAW_T", "ZDOT_T", "OBS_T", "OSTEP_T", "HYDRO_T", "MATRICES_T", "ALLOC_T", "ADOT_T", "FORCES_T",
     "EST_T",
     "kernel",
+    "scalar_kernel",
     "entry",
     "compiled",
     "python",

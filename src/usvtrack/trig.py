@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from ._jit import kernel
+from ._jit import kernel, scalar_kernel
 
 #: pi/2 = PIO2_1 + PIO2_2 + PIO2_2T (fdlibm e_rem_pio2.c: pio2_1, pio2_2, pio2_2t).
 PIO2_1 = 1.57079632673412561417e+00
@@ -42,7 +42,7 @@ _C1, _C2, _C3 = 4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015
 _C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11
 
 
-@kernel
+@scalar_kernel
 def sincos(x):
     """``(sin x, cos x)`` of a float ``x`` (rad), T1–T3."""
     q = np.floor(x * (2.0 / math.pi) + 0.5)

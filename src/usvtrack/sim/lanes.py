@@ -10,14 +10,14 @@ code in the lane index, which LLVM's loop vectoriser packs into SIMD registers; 
 pack (signal evaluation, the metrics) run as scalar loops over the lanes.
 
 Each lane performs exactly the floating-point operations of the single-run loop's continuous
-path (:func:`usvtrack.sim.kernel.run`, in the same order; libm's sine and cosine are called per
-lane), so its results are bit-identical to a single run and do not depend on the block, the batch
-width or the threads. A lane that reaches its last step or diverges stops: its state is no longer
+path (:func:`usvtrack.sim.kernel.run`, in the same order; the sine and cosine are
+:func:`usvtrack.trig.sincos`, the same arithmetic vectorised or not), so its results are
+bit-identical to a single run and do not depend on the block, the batch width or the threads. A lane that reaches its last step or diverges stops: its state is no longer
 committed and its metrics no longer accumulate, while the other lanes go on. Past the end of the
 batch the last run is repeated in the spare lanes and its copies are discarded.
 
-Which runs: asked for with ``loop="lanes"`` (they gain 1.0-1.7x over the specialised scalar batch
-for a compile of 1-5 minutes), the continuous loop only (the paper's ideal timing: no ``rate``,
+Which runs: asked for with ``loop="lanes"`` (measured: 2.0x the specialised scalar batch for PD,
+1.0x for PTC-FTTCS + PTC-SMO, whose tanh and powers are libm calls; a compile of 1-5 minutes), the continuous loop only (the paper's ideal timing: no ``rate``,
 ``delay`` or sensors, so the law acts at every step) without the environment (:func:`eligible`);
 the sampled loop keeps the scalar batch. ``lane_block`` and ``run_lanes`` are templates:
 :mod:`usvtrack.sim.special` writes them, with the components bound and the array shapes of a group

@@ -407,7 +407,7 @@ def stepper(p):
 def use_lanes(loop: str | None, p) -> bool:
     """Whether a batch shaped like prepared run ``p`` runs in lock-step lanes: asked for
     (``loop="lanes"``) and :func:`usvtrack.sim.lanes.eligible`. Not by default: measured, they gain
-    1.0-1.7x over the specialised scalar batch (PTC-FTTCS + PTC-SMO 1.0x, PD 1.36-1.7x) for a
+    1.0-2.0x over the specialised scalar batch (PTC-FTTCS + PTC-SMO 1.0x, PD 1.9-2.3x) for a
     compile of 1-5 minutes."""
     return not _jit.DISABLED and choice(loop) == "lanes" and bool(L.eligible(p.I))
 
