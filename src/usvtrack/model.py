@@ -19,8 +19,9 @@ The model vector ``mp`` that every kernel receives starts with a head common to 
     mp[D_HAT:+9]      D(nu^), row-major                                       } instant
     mp[HEAD:]         the vessel's own coefficients
 
-The kernels are written on scalars so that they also evaluate element-wise on NumPy arrays through
-``.py_func`` (used for post-processing).
+The kernels are written on scalars; their plain-Python functions (``.py_func``) serve set-up code
+on scalars too. The rotations take their sine and cosine from :mod:`usvtrack.trig` (scalars only),
+so array post-processing uses NumPy (:func:`body_velocity`).
 """
 
 from __future__ import annotations

@@ -29,8 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._jit import kernel
-from .trig import sin, sincos
 from .config import Component
+from .trig import sin, sincos
 
 N_COS, N_STEP, N_RAMP, TANGENT = 4, 5, 6, 7
 HEAD = 8  # c0, c1, a, t0, n_cos, n_step, n_ramp, tangent
@@ -219,7 +219,8 @@ def evaluate(t, packed, axis, order):
     ``packed[axis]`` at time ``t`` (s); derivatives above ``order`` are returned as 0. A heading
     row (``axis = 2``) marked ``tangent`` is the direction of the velocity of rows 0 and 1 (T3).
 
-    Written on scalars (also element-wise on NumPy arrays as plain Python). (The row is indexed in place: a row view would cost a reference-count round trip per call.)
+    Written on scalars (:func:`evaluate_array` for arrays of times); the row is indexed in place
+    (a row view would cost a reference-count round trip per call).
     """
     if axis == 2 and packed[2, TANGENT] != 0.0:
         return _tangent(t, packed, order)

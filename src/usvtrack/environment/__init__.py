@@ -22,7 +22,6 @@ loop starts at t = 0 (``t0 = 0``).
 
 from __future__ import annotations
 
-
 from .._jit import entry, kernel
 from ..trig import cis_tiny, sincos
 from . import current as current_mod
