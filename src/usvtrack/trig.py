@@ -13,11 +13,11 @@ libm's last bit differs between platforms. :func:`sincos` is plain arithmetic in
   Microsystems 1993), with k_cos.c's compensated ``1 - r**2/2``                                 (T2)
 * the quadrant ``q mod 4`` swaps and negates them                                               (T3)
 
-Measured against glibc (``tests/test_trig.py``): within 1 ulp for ``|x| <= 1e6`` rad. Beyond that
-the reduction loses accuracy gradually (the results stay in [-1, 1]). No branches and no calls, so
-the same operations run in a scalar loop and in a vectorised one: every loop (single runs, batches,
-lanes) computes the same bits on every platform. Scalars only (the compiled helpers never
-allocate); NumPy post-processing keeps ``np.sin`` / ``np.cos``.
+Measured against glibc (``tests/test_trig.py``): within 1 ulp for ``|x| <= 100`` rad and 2 ulp for
+``|x| <=`` :data:`ACCURATE_TO`; beyond, the error stays below half an ulp of ``x`` itself. No
+branches and no calls, so the same operations run in a scalar loop and in a vectorised one: every
+loop (single runs, batches, lanes) computes the same bits, whatever the platform's libm. Scalars
+only (the compiled helpers never allocate); NumPy post-processing keeps ``np.sin`` / ``np.cos``.
 """
 
 from __future__ import annotations
