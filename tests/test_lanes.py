@@ -50,9 +50,11 @@ def restore_threads():
     numba.set_num_threads(before)
 
 
-#: PTC-FTTCS + PTC-SMO's lanes take about 5 minutes to compile: marked slow, not run by
-#: ``make test`` (run it with ``pytest -m slow tests/test_lanes.py``).
-@pytest.mark.parametrize("case", ["otter_thrusters", "pd", pytest.param("ptc_smo", marks=pytest.mark.slow)])
+#: PTC-FTTCS + PTC-SMO's lanes take about 5 minutes to compile, the Otter's with thrusters over a
+#: minute (and its general batch as long again): marked slow, not run by ``make test`` (which keeps
+#: the PD case inside its 15 minutes; run them with ``pytest -m slow tests/test_lanes.py``).
+@pytest.mark.parametrize("case", [pytest.param("otter_thrusters", marks=pytest.mark.slow), "pd",
+                                  pytest.param("ptc_smo", marks=pytest.mark.slow)])
 def test_lanes_equal_the_scalar_batch_at_every_width(case, restore_threads):
     scs = runs(case, 11)                     # one full block of 8 and one of 3 with 5 spare lanes
     assert L.eligible(prepare(scs[0]).I)
