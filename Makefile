@@ -24,13 +24,13 @@ reproduce: $(VENV)/.installed
 	$(BIN)/usvtrack reproduce --out $(OUT) --overwrite
 
 # Two pytest workers (pytest-xdist), one per core of the CI machine; each test file runs on one
-# worker (its module fixtures are built once). The leaderboard test renders HTML in Debian's
-# chromium; installed here where apt-get exists (CI runs as root), else that one test is skipped.
+# worker (its module fixtures are built once); --durations lists the slowest tests, to watch the
+# 15 minutes CI allows. The leaderboard test renders HTML in Debian's chromium; installed here where apt-get exists (CI runs as root), else that one test is skipped.
 test: $(VENV)/.installed-test
 	command -v chromium >/dev/null || ! command -v apt-get >/dev/null || \
 		(apt-get update -qq && apt-get install -y -qq chromium) || \
 		echo "chromium could not be installed: tests/test_bench.py skips the browser test"
-	$(BIN)/python -m pytest -q -n 2 --dist loadfile
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile --durations=25
 
 bench: $(VENV)/.installed-test
 	$(BIN)/python benchmarks/bench_closed_loop.py
