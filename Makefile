@@ -25,7 +25,8 @@ reproduce: $(VENV)/.installed
 
 # Two pytest workers (pytest-xdist), one per core of the CI machine; each test file runs on one
 # worker (its module fixtures are built once); --durations lists the slowest tests, to watch the
-# 15 minutes CI allows. The leaderboard test renders HTML in Debian's chromium; installed here where apt-get exists (CI runs as root), else that one test is skipped.
+# 15 minutes CI allows. The leaderboard test renders HTML in Debian's chromium; installed here
+# where apt-get exists (CI runs as root), else that one test is skipped.
 test: $(VENV)/.installed-test
 	command -v chromium >/dev/null || ! command -v apt-get >/dev/null || \
 		(apt-get update -qq && apt-get install -y -qq chromium) || \
