@@ -1,9 +1,12 @@
-"""usvtrack's own sine and cosine (usvtrack.trig, T1-T3): accuracy against glibc, identities,
-special values, and that a vectorised loop computes the same bits as a scalar one."""
+"""usvtrack's own sine, cosine and tanh (usvtrack.trig, T1-T6): accuracy against glibc,
+identities, special values, that their loops vectorise, and that a vectorised loop computes the
+same bits as a scalar one."""
 
 from __future__ import annotations
 
 import math
+import platform
+import re
 
 import numpy as np
 import pytest
@@ -12,7 +15,7 @@ from hypothesis import strategies as st
 from numba import njit
 
 from usvtrack import trig
-from usvtrack._jit import python
+from usvtrack._jit import DISABLED, pow2, python
 
 
 @njit(cache=True)
@@ -31,6 +34,30 @@ def _one_by_one(x):
         if s[i] > 2.0:                # an exit the vectoriser cannot take: this loop stays scalar
             break
     return s, c
+
+
+def _mapped(fn):
+    """A compiled loop ``y[i] = fn(x[i])`` with no call left in it (LLVM may vectorise it)."""
+    @njit
+    def loop(x):
+        y = np.empty_like(x)
+        for i in range(x.size):
+            y[i] = fn(x[i])
+        return y
+    return loop
+
+
+_tanh, _expm1, _pow2 = _mapped(trig.tanh), _mapped(trig._expm1), _mapped(pow2)
+
+
+@njit(cache=True)
+def _tanh_one_by_one(x):
+    y = np.empty_like(x)
+    for i in range(x.size):
+        y[i] = trig.tanh(x[i])
+        if y[i] > 2.0:                # stays scalar, as in _one_by_one
+            break
+    return y
 
 
 def ulps(got, want):
@@ -85,3 +112,67 @@ def test_vectorised_and_scalar_loops_agree_bit_for_bit():
     s1, c1 = _both(x)
     s2, c2 = _one_by_one(x)
     assert np.array_equal(s1, s2) and np.array_equal(c1, c2)
+
+
+# -- tanh (T4-T6)
+
+def _signed_log_uniform(lo, hi, n, seed):
+    rng = np.random.default_rng(seed)
+    return np.exp(rng.uniform(math.log(lo), math.log(hi), n)) * rng.choice([-1.0, 1.0], n)
+
+
+@pytest.mark.parametrize(("lo", "hi", "ulp"), [(1e-300, 1e-8, 0.0), (1e-8, 0.25, 1.0), (0.25, 1.0, 2.0),
+                                               (1.0, 5.0, 1.0), (5.0, trig.TANH_ONE, 1.0)])
+def test_tanh_within_an_ulp_or_two_of_glibc(lo, hi, ulp):
+    x = _signed_log_uniform(lo, hi, 400_000, seed=int(hi * 1e3) % 997)
+    y = _tanh(x)
+    assert ulps(y, np.tanh(x)).max() <= ulp
+    assert np.mean(y == np.tanh(x)) > 0.6          # most results are glibc's bits
+
+
+def test_tanh_special_values():
+    y = _tanh(np.array([np.nan, np.inf, -np.inf, 0.0, -0.0, 5e-324, -1e-310, 22.0, -1e300, 19.1]))
+    assert np.isnan(y[0])
+    assert list(y[1:]) == [1.0, -1.0, 0.0, -0.0, 5e-324, -1e-310, 1.0, -1.0, 1.0]
+    assert math.copysign(1.0, y[4]) == -1.0        # the sign of zero is kept
+
+
+@given(st.floats(-30.0, 30.0))
+def test_tanh_identities(x):
+    t = trig.tanh(x)
+    assert trig.tanh(-x) == -t                     # odd, exactly
+    assert -1.0 <= t <= 1.0
+    assert python(trig.tanh)(x) == t               # the plain-Python function: the same bits
+    if abs(x) < 10.0:                              # the double-angle formula, to a few ulp
+        assert abs(trig.tanh(2 * x) - 2 * t / (1 + t * t)) <= 6 * np.spacing(abs(trig.tanh(2 * x)))
+
+
+def test_expm1_within_two_ulp_of_glibc_on_the_range_tanh_uses():
+    x = np.concatenate([np.random.default_rng(5).uniform(0.0, 2 * trig.TANH_ONE, 200_000),
+                        _signed_log_uniform(1e-12, 1.0, 200_000, seed=6)])
+    assert ulps(_expm1(x), np.expm1(x)).max() <= 2.0
+
+
+def test_pow2_is_exact():
+    k = np.arange(-1022.0, 1024.0)
+    want = np.array([math.ldexp(1.0, int(v)) for v in k])
+    assert np.array_equal(_pow2(k), want)
+    assert all(pow2(v) == w for v, w in zip(k[::97], want[::97]))
+    assert math.isnan(python(pow2)(math.nan))
+
+
+def test_tanh_vectorised_and_scalar_loops_agree_bit_for_bit():
+    x = _signed_log_uniform(1e-6, 30.0, 10_001, seed=12)
+    assert np.array_equal(_tanh(x), _tanh_one_by_one(x))
+
+
+@pytest.mark.skipif(DISABLED or platform.machine() not in ("x86_64", "AMD64"),
+                    reason="machine code, with x86 instruction names")
+@pytest.mark.parametrize("loop", [_both, _tanh])
+def test_their_loops_are_vectorised(loop):
+    """No call is left in the loop, so LLVM packs it: packed double multiplies (SSE2 ``mulpd`` or
+    AVX ``vmulpd``) in the machine code."""
+    loop(np.zeros(8))
+    asm = loop.inspect_asm(loop.signatures[0])
+    assert len(re.findall(r"\bv?mulpd\b", asm)) >= 8
+    assert not re.search(r"call.*(tanh|sin|cos)", asm)

@@ -13,6 +13,7 @@ All kernels run unchanged under ``NUMBA_DISABLE_JIT=1`` (plain Python, for debug
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import shutil
 import threading
@@ -232,6 +233,41 @@ def _stack_intrinsics():
 stack_vector, stack_matrix, stack_tensor = _stack_intrinsics()
 
 
+def pow2(k):
+    """``2.0**k`` (exact) for an integral float ``k`` in [-1022, 1023]; any other ``k`` gives an
+    unspecified value. Compiled, it is three instructions that vectorise (:func:`_pow2_intrinsic`);
+    ``math.ldexp`` would be a libm call."""
+    return math.ldexp(1.0, int(k)) if math.isfinite(k) else math.nan
+
+
+def _pow2_intrinsic():
+    """Compiled :func:`pow2`: ``k + (2**52 + 1023)`` holds the biased exponent ``k + 1023`` in
+    its low mantissa bits (the addition is exact); shifted left by 52 they are the exponent field
+    of ``2**k`` (IEEE 754 binary64), whose mantissa bits are zero."""
+    import llvmlite.ir as llvm_ir
+    from numba.extending import intrinsic, overload
+
+    @intrinsic
+    def bits(typingctx, k):
+        if k != types.float64:
+            return None
+
+        def codegen(context, builder, sig, args):
+            f64, i64 = llvm_ir.DoubleType(), llvm_ir.IntType(64)
+            biased = builder.fadd(args[0], llvm_ir.Constant(f64, 2.0**52 + 1023.0))
+            field = builder.shl(builder.bitcast(biased, i64), llvm_ir.Constant(i64, 52))
+            return builder.bitcast(field, f64)
+
+        return types.float64(types.float64), codegen
+
+    @overload(pow2, inline="always")
+    def compiled_pow2(k):
+        return lambda k: bits(k)
+
+
+_pow2_intrinsic()
+
+
 def python(fn):
     """The plain-Python function behind a compiled kernel (itself when JIT is disabled)."""
     return getattr(fn, "py_func", fn)
@@ -248,6 +284,7 @@ __all__ = [
     "scalar_kernel",
     "entry",
     "compiled",
+    "pow2",
     "python",
     "float64",
     "int64",

@@ -1,10 +1,10 @@
-"""Sine and cosine of the compiled loop: written out, so that LLVM can vectorise them.
+"""Sine, cosine and tanh written out as plain arithmetic, so that LLVM can vectorise them.
 
-Numba lowers ``math.sin`` / ``math.cos`` to calls into the platform's libm. A call cannot be
-packed into SIMD registers (Numba >= 0.62 has no SVML: ``numba -s`` reports "llvmlite Using SVML
-Patched LLVM: False", llvmlite issue #1390), so one call in a loop keeps the whole loop scalar, and
-libm's last bit differs between platforms. :func:`sincos` is plain arithmetic instead (T1–T3 of
-``docs/architecture.md``, "Sine and cosine"):
+Numba lowers ``math.sin``, ``math.cos`` and ``math.tanh`` to calls into the platform's libm. A call
+cannot be packed into SIMD registers (Numba >= 0.62 has no SVML: ``numba -s`` reports "llvmlite
+Using SVML Patched LLVM: False", llvmlite issue #1390), so one call in a loop keeps the whole loop
+scalar, and libm's last bit differs between platforms. These are plain arithmetic instead (T1–T6
+of ``docs/architecture.md``, "Sine, cosine and tanh"):
 
 * argument reduction ``x = q pi/2 + r``, ``q = round(2x/pi)``, ``|r| <= pi/4``, with pi/2 split in
   three parts (Cody & Waite 1980; the constants of fdlibm's ``e_rem_pio2.c``: the first two have
@@ -12,21 +12,34 @@ libm's last bit differs between platforms. :func:`sincos` is plain arithmetic in
 * ``sin r`` and ``cos r`` by the minimax polynomials of fdlibm's ``k_sin.c`` and ``k_cos.c`` (Sun
   Microsystems 1993), with k_cos.c's compensated ``1 - r**2/2``                                 (T2)
 * the quadrant ``q mod 4`` swaps and negates them                                               (T3)
+* ``expm1 y = 2**k (expm1 r + 1) - 1`` with ``y = k ln2 + r``, ``|r| <= ln2/2`` (ln 2 in two parts,
+  fdlibm's ``s_expm1.c``) and ``expm1 r`` by its Taylor series to ``r**14``                    (T4)
+* ``tanh x = sgn(x) t / (t + 2)`` for ``|x| < 1`` and ``sgn(x) (1 - 2 / (t + 2))`` above, with
+  ``t = expm1(2|x|)`` (the form of fdlibm's ``s_tanh.c``); 1 from ``|x| = 22``                (T5)
+* below ``|x| = 1/4``, tanh by its Taylor series to ``x**21``                                  (T6)
 
-Measured against glibc (``tests/test_trig.py``): within 1 ulp for ``|x| <= 100`` rad and 2 ulp for
-``|x| <=`` :data:`ACCURATE_TO`; beyond, the error stays below half an ulp of ``x`` itself. No
-branches and no calls, so the same operations run in a scalar loop and in a vectorised one: every
-loop (single runs, batches, lanes) computes the same bits, whatever the platform's libm. Scalars
-only (the compiled helpers never allocate); NumPy post-processing keeps ``np.sin`` / ``np.cos``.
+Measured against glibc (``tests/test_trig.py``): sine and cosine within 1 ulp for ``|x| <= 100``
+rad and 2 ulp for ``|x| <=`` :data:`ACCURATE_TO`, beyond which the error stays below half an ulp
+of ``x`` itself; tanh within 1 ulp below ``|x| = 1/4`` and from 1, 2 ulp between. No branches and
+no calls, so the same operations run in a scalar loop and in a vectorised one. Scalars only (the
+compiled helpers never allocate); NumPy post-processing keeps ``np.sin``, ``np.cos``, ``np.tanh``.
+
+Every loop (single runs, batches, lanes) takes its sine and cosine from here, so they compute the
+same bits whatever the platform's libm. The laws and the observer keep libm's ``math.tanh``:
+:func:`tanh` computes both of its forms and selects one, and measured in a single run's shape that
+costs more than libm's branches in scalar code (``benchmarks/bench_tanh.py``: the PTC-SMO
+derivative 1.2x slower; the hand PTC-FTTCS + PTC-SMO loop 1.15-1.35x slower) for a gain of
+1.25-1.3x in the opt-in lanes (docs/architecture.md, "Lock-step lanes").
 """
 
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 
-from ._jit import kernel, scalar_kernel
+from ._jit import kernel, pow2, scalar_kernel
 
 #: pi/2 = PIO2_1 + PIO2_2 + PIO2_2T (fdlibm e_rem_pio2.c: pio2_1, pio2_2, pio2_2t).
 PIO2_1 = 1.57079632673412561417e+00
@@ -72,6 +85,65 @@ def cos(x):
     return sincos(x)[1]
 
 
+# ln 2 = LN2_HI + LN2_LO (fdlibm s_expm1.c: ln2_hi has 32 significant bits, so k * LN2_HI is
+# exact for |k| < 2**20) (T4).
+LN2_HI = 6.93147180369123816490e-01
+LN2_LO = 1.90821492927058770002e-10
+_INV_LN2 = 1.0 / math.log(2.0)
+#: |x| from which tanh x rounds to +-1 in binary64 (fdlibm s_tanh.c) (T5).
+TANH_ONE = 22.0
+# Taylor coefficients of expm1 (1/n!, n = 2..14: the next term is below 1e-19 at |r| = ln2/2) (T4).
+_E2, _E3, _E4, _E5, _E6, _E7, _E8, _E9, _E10, _E11, _E12, _E13, _E14 = (
+    1.0 / math.factorial(n) for n in range(2, 15))
+
+
+def _tanh_series(terms):
+    """Odd Taylor coefficients ``x, x**3, ...`` of tanh, exact from tanh' = 1 - tanh**2."""
+    a = [Fraction(0)] * (2 * terms + 1)
+    for n in range(2 * terms):
+        a[n + 1] = (Fraction(n == 0) - sum(a[i] * a[n - i] for i in range(n + 1))) / (n + 1)
+    return tuple(float(c) for c in a[1::2])
+
+
+# x**3 ... x**21 (T6): at |x| = 1/4 the first omitted term is below 1e-17 of tanh x.
+_T3, _T5, _T7, _T9, _T11, _T13, _T15, _T17, _T19, _T21 = _tanh_series(11)[1:]
+
+
+@scalar_kernel
+def _expm1(y):
+    """``exp(y) - 1`` for ``|y| <= 2 TANH_ONE`` (T4; tanh only needs this range). The series in
+    Estrin's scheme: the same polynomial as Horner's, with a dependency chain of 5 multiply-adds
+    instead of 13 (the observer's tanh is on the critical path of every Runge-Kutta stage)."""
+    k = np.floor(y * _INV_LN2 + 0.5)
+    r = (y - k * LN2_HI) - k * LN2_LO
+    r2 = r * r
+    r4 = r2 * r2
+    q0 = (_E2 + _E3 * r) + (_E4 + _E5 * r) * r2
+    q1 = (_E6 + _E7 * r) + (_E8 + _E9 * r) * r2
+    q2 = (_E10 + _E11 * r) + (_E12 + _E13 * r) * r2
+    p = r + r2 * ((q0 + q1 * r4) + (q2 + _E14 * r4) * (r4 * r4))
+    s = pow2(k)
+    return s * p + (s - 1.0)
+
+
+@scalar_kernel
+def tanh(x):
+    """``tanh x`` of a float ``x``, T4–T6 (NaN stays NaN). Both forms are computed and one is
+    selected: a branch would keep a loop of it scalar."""
+    a = abs(x)
+    w = a * a
+    w2 = w * w
+    w4 = w2 * w2
+    q0 = (_T3 + _T5 * w) + (_T7 + _T9 * w) * w2
+    q1 = (_T11 + _T13 * w) + (_T15 + _T17 * w) * w2
+    p = a + a * w * ((q0 + q1 * w4) + (_T19 + _T21 * w) * (w4 * w4))      # T6 (Estrin)
+    b = TANH_ONE if a > TANH_ONE else a
+    t = _expm1(b + b)
+    small = b < 1.0
+    z = (t if small else -2.0) / (t + 2.0) + (0.0 if small else 1.0)        # T5, one division
+    return math.copysign(p if a < 0.25 else z, x)
+
+
 # -- small angles: the series (docs/environment.md N2), for rotating phasors by a small step
 
 @kernel
@@ -95,4 +167,4 @@ def cis_tiny(a):
     return c, s
 
 
-__all__ = ["sincos", "sin", "cos", "cis", "cis_tiny", "ACCURATE_TO"]
+__all__ = ["sincos", "sin", "cos", "tanh", "cis", "cis_tiny", "ACCURATE_TO", "TANH_ONE"]
