@@ -50,12 +50,12 @@ def restore_threads():
     numba.set_num_threads(before)
 
 
-#: The lanes compile for minutes (PD about 1, the Otter with thrusters over 1, PTC-FTTCS + PTC-SMO
-#: about 5, each with its general batch as long again) and are opt-in: marked slow, not run by
-#: ``make test`` (which has to stay inside CI's 15 minutes); run them with
-#: ``pytest -m slow tests/test_lanes.py``. The policy test below runs in ``make test``.
-@pytest.mark.slow
-@pytest.mark.parametrize("case", ["otter_thrusters", "pd", "ptc_smo"])
+#: The lanes compile for minutes (PD under 1, the Otter with thrusters over 1, PTC-FTTCS + PTC-SMO
+#: 2.5-5, each with its general batch as long again). ``make test`` (inside CI's 15 minutes) runs the
+#: PD case, whose one lanes compile the divergence test below shares; the Otter and PTC cases are
+#: marked slow: ``pytest -m slow tests/test_lanes.py``.
+@pytest.mark.parametrize("case", [pytest.param("otter_thrusters", marks=pytest.mark.slow), "pd",
+                                  pytest.param("ptc_smo", marks=pytest.mark.slow)])
 def test_lanes_equal_the_scalar_batch_at_every_width(case, restore_threads):
     scs = runs(case, 11)                     # one full block of 8 and one of 3 with 5 spare lanes
     assert L.eligible(prepare(scs[0]).I)
@@ -68,7 +68,6 @@ def test_lanes_equal_the_scalar_batch_at_every_width(case, restore_threads):
         assert all(same_metrics(a, b) for a, b in zip(scalar, parts)), width
 
 
-@pytest.mark.slow
 def test_a_wide_batch_and_a_divergence_stay_in_their_lanes(restore_threads):
     """64 runs (8 blocks over 2 threads): run 5 diverges at once (|x| > 1), run 12 after a few
     steps (it starts 1e-4 m inside its bound, moving outwards), run 20 lasts longer than the
