@@ -20,6 +20,7 @@ import pytest
 from scipy.integrate import quad
 from scipy.optimize import minimize_scalar
 
+from usvtrack import load_scenario
 from usvtrack.bench import run_tune
 from usvtrack.bench.leaderboard import read_csv
 from usvtrack.cli import main
@@ -312,14 +313,34 @@ def test_bench_tune_same_budget_then_rank(tiny, tmp_path):
     assert (out / "tune" / "PD" / "ideal" / "tuning.json").stat().st_mtime_ns == stamp
 
 
-def test_bench_runs_the_generic_loop(tiny, tmp_path, monkeypatch):
+def test_bench_and_tune_leave_the_loop_to_the_policy(tiny, tmp_path, monkeypatch):
+    """No loop is forced (issue #12: the fastest path without being asked): bench's batches take
+    the policy's "auto", and a tuning weighs a compile of the specialised loop against all of its
+    evaluations (``repeats``: the batches like this one still to come), validation against one."""
     import usvtrack.sim.batch as batch
+    from usvtrack.sim import special
+    from usvtrack.sim.simulate import prepare
 
-    loops, original = [], batch.simulate_many
-    monkeypatch.setattr(batch, "simulate_many", lambda scs, **kw: loops.append(kw.get("loop")) or original(scs, **kw))
+    calls, original = [], batch._kernel
+    monkeypatch.setattr(batch, "_kernel", lambda group, loop, repeats=1: calls.append((loop, repeats))
+                        or original(group, loop, repeats))
     assert main(["bench", str(tiny[0]), "--out", str(tmp_path / "o"), "--tasks", "hold", "--conditions", "ideal",
                  "--controllers", "PD", "--seeds", "1", "-q"]) == 0
-    assert loops and set(loops) == {"generic"}
+    assert calls and set(calls) == {(None, 1)}
+
+    calls.clear()
+    suite = tmp_path / "hold.toml"
+    suite.write_text(HOLD, encoding="utf-8")
+    run_tune(suite, tmp_path / "tuned", controller="pd", params=["kd"], budget=6, quiet=True)
+    assert set(calls) == {(None, 6), (None, 1)}      # one candidate per batch (Brent); validation once
+    assert calls.count((None, 1)) == 1
+
+    steps = []
+    monkeypatch.setattr(special, "use_specialised", lambda loop, p, n: steps.append(n) or False)
+    run = {"reference": {"kind": "line"}, "controller": {"kind": "pd"}, "simulation": {"t_end": 0.1, "dt": 1e-3}}
+    group = [prepare(load_scenario(run)), prepare(load_scenario(run))]
+    original(group, None, 5)
+    assert steps == [5 * 2 * group[0].n_steps]
 
 
 def _bench_command(path: Path, out: Path) -> list[str]:

@@ -13,7 +13,6 @@ suite as a sweep into the store ``DIR/runs.sqlite`` (crash-safe and resumable ex
 from __future__ import annotations
 
 import csv
-import dataclasses
 import io
 import json
 import math
@@ -90,7 +89,7 @@ def tune_problem(problem: Problem, out: Path, *, budget: int, seed: int = 0, val
     n_val = problem.suite.tune.validation_seeds if validation_seeds is None else validation_seeds
     with OutputSet(out, owned=_tune_file, marker="tuning.json", overwrite=overwrite,
                    label=label or f"--out {out}", what="a tuning") as outputs:
-        evaluator = Evaluator(problem, threads=threads, client=client)
+        evaluator = Evaluator(problem, threads=threads, client=client, budget=budget)
         start = time.perf_counter()
         with Progress(budget, one_line(shown or f"tune {entry.name}"), "eval", quiet=quiet) as bar:
             history = optimise(evaluator, params, budget, seed=seed, sigma0=problem.suite.tune.sigma0,
@@ -311,7 +310,7 @@ def run_bench(source, out: Path, *, controllers: list[str] | None = None, tasks:
                 tuned[(entry_name, c)] = summary["changes"]
                 tuned_values[(entry_name, c)] = summary["params"]
         sweep, names = suite.sweep_dict(tuned)
-        spec = dataclasses.replace(load_sweep(sweep), loop="generic")   # the fast loop for many structures
+        spec = load_sweep(sweep)          # the loop policy ("auto") chooses per batch and structure
         try:
             text = run_spec(spec, out, client=client, workers=workers, quiet=quiet, batch=batch)
         except StoreMismatchError:

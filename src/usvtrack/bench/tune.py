@@ -282,17 +282,22 @@ def run_costs(problem: Problem, runs: list, results: list[dict]) -> list[dict]:
 
 
 class Evaluator:
-    """Costs of parameter vectors, one batch of runs per call: local threads or Dask."""
+    """Costs of parameter vectors, one batch of runs per call: local threads or Dask. ``budget``:
+    the evaluations to come, so that the loop policy ("auto") compiles the specialised loop when
+    the whole tuning repays it (:func:`usvtrack.sim.batch.simulate_many`'s ``repeats``)."""
 
-    def __init__(self, problem: Problem, *, threads: int | None = None, client=None):
-        self.problem, self.threads, self.client = problem, threads, client
+    def __init__(self, problem: Problem, *, threads: int | None = None, client=None, budget: int = 1):
+        self.problem, self.threads, self.client, self.budget = problem, threads, client, budget
         self.runs = problem.runs()
 
     def metrics(self, candidates: list[Sequence[float] | None], runs: list | None = None) -> list[list[dict]]:
-        """Per candidate (values, or None for the defaults), the metrics of each run."""
+        """Per candidate (values, or None for the defaults), the metrics of each run (of the
+        tuning's runs: one of about ``budget / len(candidates)`` such batches; other ``runs``, as for
+        validation: once)."""
+        repeats = math.ceil(self.budget / max(1, len(candidates))) if runs is None else 1
         runs = self.runs if runs is None else runs
         dicts = [self.problem.scenario(r, c) for c in candidates for r in runs]
-        results = simulate_dicts(dicts, threads=self.threads, client=self.client)
+        results = simulate_dicts(dicts, threads=self.threads, client=self.client, repeats=repeats)
         n = len(runs)
         return [run_costs(self.problem, runs, results[i * n:(i + 1) * n]) for i in range(len(candidates))]
 
@@ -301,12 +306,14 @@ class Evaluator:
         return [float(np.mean([r["cost"] for r in runs])) for runs in per], per
 
 
-def simulate_dicts(dicts: list[dict], *, threads: int | None = None, client=None) -> list[dict]:
-    """Metrics of scenario dictionaries; an invalid one gives an ``error`` result (cost J_div · 2)."""
+def simulate_dicts(dicts: list[dict], *, threads: int | None = None, client=None, repeats: int = 1) -> list[dict]:
+    """Metrics of scenario dictionaries; an invalid one gives an ``error`` result (cost J_div · 2).
+    ``repeats``: batches like this one still to come (:func:`usvtrack.sim.batch.simulate_many`)."""
     if client is not None:
-        futures = client.map(_simulate_chunk, _split(dicts, max(1, sum(client.nthreads().values()))), pure=False)
+        futures = client.map(_simulate_chunk, _split(dicts, max(1, sum(client.nthreads().values()))),
+                             repeats=repeats, pure=False)
         return [m for chunk in client.gather(futures) for m in chunk]
-    return _simulate_chunk(dicts, threads)
+    return _simulate_chunk(dicts, threads, repeats)
 
 
 def _split(items: list, parts: int) -> list[list]:
@@ -314,7 +321,7 @@ def _split(items: list, parts: int) -> list[list]:
     return [items[i:i + size] for i in range(0, len(items), size)]
 
 
-def _simulate_chunk(dicts: list[dict], threads: int | None = None) -> list[dict]:
+def _simulate_chunk(dicts: list[dict], threads: int | None = None, repeats: int = 1) -> list[dict]:
     from .. import preflight
     from ..sim.batch import simulate_many
 
@@ -330,7 +337,7 @@ def _simulate_chunk(dicts: list[dict], threads: int | None = None) -> list[dict]
         good.append(i)
         scenarios.append(sc)
     if scenarios:
-        for i, m in zip(good, simulate_many(scenarios, threads=threads, loop="generic")):
+        for i, m in zip(good, simulate_many(scenarios, threads=threads, repeats=repeats)):
             out[i] = m
     return out  # type: ignore[return-value]
 

@@ -138,7 +138,8 @@ def _structure(p: Prepared):
 
 
 def simulate_many(scenarios: Sequence["Scenario"], *, threads: int | None = None,
-                  progress: Callable[[int], None] | None = None, loop: str | None = None) -> list[dict]:
+                  progress: Callable[[int], None] | None = None, loop: str | None = None,
+                  repeats: int = 1) -> list[dict]:
     """Metrics of every scenario (in order), computed in parallel batches.
 
     Parameters
@@ -152,6 +153,9 @@ def simulate_many(scenarios: Sequence["Scenario"], *, threads: int | None = None
         Which compiled loop runs (:mod:`usvtrack.sim.special`); with ``"lanes"``, groups of
         continuous runs advance in lock-step lanes (:mod:`usvtrack.sim.lanes`). The results are the
         same, bit for bit.
+    repeats : int, optional
+        How many batches like this one the caller will run (a tuner: its evaluations). ``"auto"``
+        weighs a compile of the specialised loop against this much work, not one batch's.
 
     Returns
     -------
@@ -168,19 +172,19 @@ def simulate_many(scenarios: Sequence["Scenario"], *, threads: int | None = None
     out: list[dict | None] = [None] * len(scenarios)
     for indices in groups.values():
         group = [preps[i] for i in indices]
-        for i, metrics in zip(indices, _run_group(group, _kernel(group, loop))):
+        for i, metrics in zip(indices, _run_group(group, _kernel(group, loop, repeats))):
             out[i] = metrics
         if progress is not None:
             progress(len(indices))
     return out  # type: ignore[return-value]
 
 
-def _kernel(group: list[Prepared], loop: str | None):
+def _kernel(group: list[Prepared], loop: str | None, repeats: int = 1):
     """The batch kernel for a group: the lock-step lanes or the specialised batch (both called
-    without the components), or the general one."""
+    without the components), or the general one; ``repeats``: see :func:`simulate_many`."""
     from . import special
 
-    steps = sum(p.n_steps for p in group)
+    steps = sum(p.n_steps for p in group) * max(1, repeats)
     if len(group) > 1 and special.use_lanes(loop, group[0]):
         fast = special.lanes(group[0])
     elif special.use_specialised(loop, group[0], steps):
