@@ -62,6 +62,7 @@ def test_lanes_equal_the_scalar_batch_at_every_width(case, restore_threads):
     scalar = B.simulate_many(scs, threads=2, loop="generic")
     assert not any(m["diverged"] for m in scalar)
     assert all(same_metrics(a, b) for a, b in zip(scalar, B.simulate_many(scs, threads=2, loop="lanes")))
+    assert all(same_metrics(a, b) for a, b in zip(scalar, B.simulate_many(scs, threads=2)))   # "auto": lanes now
     numba.set_num_threads(1)
     for width in (1, 3, 8):
         parts = [m for i in range(0, len(scs), width) for m in by_lanes(scs[i:i + width])]
@@ -86,11 +87,17 @@ def test_a_wide_batch_and_a_divergence_stay_in_their_lanes(restore_threads):
     assert lanes[5]["message"] == scalar[5]["message"] and lanes[12]["steps"] == scalar[12]["steps"]
 
 
-def test_which_runs_take_the_lanes():
+def test_which_runs_take_the_lanes(monkeypatch):
     pd = load_scenario(CASES["pd"])
     p = prepare(pd)
     assert special.use_lanes("lanes", p)
-    assert not any(special.use_lanes(loop, p) for loop in ("auto", "specialised", "generic"))
+    assert not any(special.use_lanes(loop, p) for loop in ("specialised", "generic"))
+    special.lanes(p)                          # compiled (in make test: by the tests above)
+    assert special.lanes_cached(p) and special.use_lanes("auto", p)     # "auto" takes them then
+    monkeypatch.setattr(special, "_on_disk", lambda module, function: False)
+    euler = prepare(pd.updated({"simulation.method": "euler"}))         # never compiled here
+    assert not special.lanes_cached(euler) and not special.use_lanes("auto", euler)
+    assert special.use_lanes("lanes", euler)
     sampled = prepare(pd.updated({"controller.rate": 50.0}))
     windy = prepare(pd.updated({"environment.wind.speed": 2.0}))
     assert not L.eligible(sampled.I) and not special.use_lanes("lanes", sampled)

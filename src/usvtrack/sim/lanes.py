@@ -17,7 +17,8 @@ committed and its metrics no longer accumulate, while the other lanes go on. Pas
 batch the last run is repeated in the spare lanes and its copies are discarded.
 
 Which runs: asked for with ``loop="lanes"`` (measured: 2.0x the specialised scalar batch for PD,
-1.0x for PTC-FTTCS + PTC-SMO, whose tanh and powers are libm calls; a compile of 1-5 minutes), the continuous loop only (the paper's ideal timing: no ``rate``,
+1.0x for PTC-FTTCS + PTC-SMO, whose tanh and powers are libm calls; a compile of 1-5 minutes), or
+with ``"auto"`` once compiled (:func:`usvtrack.sim.special.use_lanes`); the continuous loop only (the paper's ideal timing: no ``rate``,
 ``delay`` or sensors, so the law acts at every step) without the environment (:func:`eligible`);
 the sampled loop keeps the scalar batch. ``lane_block`` and ``run_lanes`` are templates:
 :mod:`usvtrack.sim.special` writes them, with the components bound and the array shapes of a group

@@ -16,7 +16,8 @@ Which loop runs (``loop=`` of :func:`usvtrack.simulate` and :func:`usvtrack.sim.
 or the environment variable ``USVTRACK_LOOP``): ``"specialised"``, ``"generic"``, ``"lanes"``
 (the specialised loop, and batches of continuous runs in lock-step lanes: :mod:`usvtrack.sim.lanes`)
 or ``"auto"`` (default): the specialised loop if it is already compiled on this machine or the
-work is long enough to pay for compiling it (:data:`AUTO_STEPS`), else the general one. Without JIT
+work is long enough to pay for compiling it (:data:`AUTO_STEPS`), else the general one; and the
+lanes for a batch whose lanes are already compiled (:func:`use_lanes`). Without JIT
 (``NUMBA_DISABLE_JIT=1``) both are the same Python code, and the general loop is used.
 """
 
@@ -404,12 +405,26 @@ def stepper(p):
     return compiled(mod.step_batch, _signature(B.STEP_SIG), frozen=True)
 
 
+def lanes_cached(p) -> bool:
+    """Whether the lock-step lanes of prepared run ``p``'s group are already compiled on this
+    machine (in this process or in the disk cache)."""
+    if _jit.DISABLED or not L.eligible(p.I):
+        return False
+    name = _lanes_name(p, structure(p.I, p.tableau), _lane_shapes(p))
+    return name in _loaded or _on_disk(name, "run_lanes")
+
+
 def use_lanes(loop: str | None, p) -> bool:
-    """Whether a batch shaped like prepared run ``p`` runs in lock-step lanes: asked for
-    (``loop="lanes"``) and :func:`usvtrack.sim.lanes.eligible`. Not by default: measured, they gain
-    1.0-2.0x over the specialised scalar batch (PTC-FTTCS + PTC-SMO 1.0x, PD 1.9-2.3x) for a
-    compile of 1-5 minutes."""
-    return not _jit.DISABLED and choice(loop) == "lanes" and bool(L.eligible(p.I))
+    """Whether a batch shaped like prepared run ``p`` runs in lock-step lanes
+    (:func:`usvtrack.sim.lanes.eligible` runs only): asked for (``loop="lanes"``), or with
+    ``"auto"`` when they are already compiled (:func:`lanes_cached`), which costs nothing and is
+    never slower than the scalar batch (the same bits; measured 1.6-2.3x for PD, 1.0x for
+    PTC-FTTCS + PTC-SMO). "auto" does not compile them: a compile takes 1-5 minutes, and whether it
+    pays is only known after it."""
+    if _jit.DISABLED or not L.eligible(p.I):
+        return False
+    loop = choice(loop)
+    return loop == "lanes" or (loop == "auto" and lanes_cached(p))
 
 
 def use_specialised(loop: str | None, p, steps: int) -> bool:
