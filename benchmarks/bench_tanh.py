@@ -1,9 +1,9 @@
 """usvtrack's vectorisable tanh (``usvtrack.trig.tanh``, T4–T6) against libm's, measured in the same run.
 
-The compiled loop keeps libm's ``math.tanh`` (docs/architecture.md, "Sine, cosine and tanh"): a call
-keeps a loop scalar, so the lock-step lanes of PTC-FTTCS + PTC-SMO gain nothing, but the written-out
-tanh computes both of its forms and selects one (a branch would keep a loop of it scalar too), which
-costs a scalar loop more than libm's branches do. This prints, for both:
+A call to libm keeps a loop scalar; ``trig.tanh`` is arithmetic with one branch, which LLVM turns
+into a select when it vectorises a loop. The compiled loop still keeps libm's ``math.tanh``, for
+reasons measured in the whole loop (docs/architecture.md, "Sine, cosine and tanh"). This prints,
+for both:
 
 * accuracy against glibc's ``np.tanh`` (max ulp, share of identical results) per range;
 * latency: a chain ``x = tanh(3x + 0.1)``, each call waiting for the last (ns per call);
@@ -30,7 +30,7 @@ BETA2, A1, A2, A3SQ, BETA1 = 5.87, 8.0, 1.0, 10.0, 1200.0     # the PTC-SMO gain
 def kernels(tanh):
     """The three measured loops, compiled with ``tanh``."""
 
-    @njit
+    @njit(error_model="numpy")       # the loop's error model (usvtrack._jit.JIT_OPTIONS)
     def chain(x, n):
         s = 0.0
         for _ in range(n):
@@ -38,12 +38,12 @@ def kernels(tanh):
             s += x
         return s
 
-    @njit
+    @njit(error_model="numpy")
     def sweep(x, out):
         for i in range(x.size):
             out[i] = tanh(x[i])
 
-    @njit
+    @njit(error_model="numpy")
     def observer(e0, n):
         e1, e2, e3 = e0, -0.5 * e0, 0.25 * e0
         for _ in range(n):
@@ -69,7 +69,7 @@ def per_call(fn, n, *args, repeat=5):
     return best
 
 
-@njit
+@njit(error_model="numpy")
 def _libm_tanh(x):
     return math.tanh(x)
 

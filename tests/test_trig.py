@@ -37,8 +37,9 @@ def _one_by_one(x):
 
 
 def _mapped(fn):
-    """A compiled loop ``y[i] = fn(x[i])`` with no call left in it (LLVM may vectorise it)."""
-    @njit
+    """A compiled loop ``y[i] = fn(x[i])`` with no call left in it (LLVM may vectorise it), with
+    the loop's error model (a division that may raise would keep a branch of tanh scalar)."""
+    @njit(error_model="numpy")
     def loop(x):
         y = np.empty_like(x)
         for i in range(x.size):

@@ -20,16 +20,17 @@ of ``docs/architecture.md``, "Sine, cosine and tanh"):
 
 Measured against glibc (``tests/test_trig.py``): sine and cosine within 1 ulp for ``|x| <= 100``
 rad and 2 ulp for ``|x| <=`` :data:`ACCURATE_TO`, beyond which the error stays below half an ulp
-of ``x`` itself; tanh within 1 ulp below ``|x| = 1/4`` and from 1, 2 ulp between. No branches and
-no calls, so the same operations run in a scalar loop and in a vectorised one. Scalars only (the
-compiled helpers never allocate); NumPy post-processing keeps ``np.sin``, ``np.cos``, ``np.tanh``.
+of ``x`` itself; tanh within 1 ulp below ``|x| = 1/4`` and from 1, 2 ulp between. No calls, so a
+loop of them vectorises; the sine and cosine have no branches, tanh one, which LLVM's vectoriser
+turns into a select (the same bits). Scalars only (the compiled helpers never allocate); NumPy
+post-processing keeps ``np.sin``, ``np.cos``, ``np.tanh``.
 
 Every loop (single runs, batches, lanes) takes its sine and cosine from here, so they compute the
 same bits whatever the platform's libm. The laws and the observer keep libm's ``math.tanh``:
-:func:`tanh` computes both of its forms and selects one, and measured in a single run's shape that
-costs more than libm's branches in scalar code (``benchmarks/bench_tanh.py``: the PTC-SMO
-derivative 1.2x slower; the hand PTC-FTTCS + PTC-SMO loop 1.15-1.35x slower) for a gain of
-1.25-1.3x in the opt-in lanes (docs/architecture.md, "Lock-step lanes").
+measured in the loop, :func:`tanh` made single runs no slower but gave the lock-step lanes nothing
+(their block stays scalar around its branch), and a form without the branch gave the lanes
+1.25-1.3x but made single runs slower (docs/architecture.md, "Sine, cosine and tanh";
+``benchmarks/bench_tanh.py``).
 """
 
 from __future__ import annotations
@@ -109,7 +110,7 @@ def _tanh_series(terms):
 _T3, _T5, _T7, _T9, _T11, _T13, _T15, _T17, _T19, _T21 = _tanh_series(11)[1:]
 
 
-@scalar_kernel
+@kernel
 def _expm1(y):
     """``exp(y) - 1`` for ``|y| <= 2 TANH_ONE`` (T4; tanh only needs this range). The series in
     Estrin's scheme: the same polynomial as Horner's, with a dependency chain of 5 multiply-adds
@@ -126,22 +127,26 @@ def _expm1(y):
     return s * p + (s - 1.0)
 
 
-@scalar_kernel
+@kernel
 def tanh(x):
-    """``tanh x`` of a float ``x``, T4–T6 (NaN stays NaN). Both forms are computed and one is
-    selected: a branch would keep a loop of it scalar."""
+    """``tanh x`` of a float ``x``, T4–T6 (NaN stays NaN). One of the two forms runs: in scalar
+    code a branch, which keeps single runs as fast as with libm's; inlined into a loop (a
+    :func:`usvtrack._jit.kernel`), LLVM's vectoriser computes both and selects, which gives the
+    same bits."""
     a = abs(x)
-    w = a * a
-    w2 = w * w
-    w4 = w2 * w2
-    q0 = (_T3 + _T5 * w) + (_T7 + _T9 * w) * w2
-    q1 = (_T11 + _T13 * w) + (_T15 + _T17 * w) * w2
-    p = a + a * w * ((q0 + q1 * w4) + (_T19 + _T21 * w) * (w4 * w4))      # T6 (Estrin)
-    b = TANH_ONE if a > TANH_ONE else a
-    t = _expm1(b + b)
-    small = b < 1.0
-    z = (t if small else -2.0) / (t + 2.0) + (0.0 if small else 1.0)        # T5, one division
-    return math.copysign(p if a < 0.25 else z, x)
+    if a < 0.25:
+        w = a * a
+        w2 = w * w
+        w4 = w2 * w2
+        q0 = (_T3 + _T5 * w) + (_T7 + _T9 * w) * w2
+        q1 = (_T11 + _T13 * w) + (_T15 + _T17 * w) * w2
+        z = a + a * w * ((q0 + q1 * w4) + (_T19 + _T21 * w) * (w4 * w4))  # T6 (Estrin)
+    else:
+        b = TANH_ONE if a > TANH_ONE else a
+        t = _expm1(b + b)
+        small = b < 1.0
+        z = (t if small else -2.0) / (t + 2.0) + (0.0 if small else 1.0)    # T5, one division
+    return math.copysign(z, x)
 
 
 # -- small angles: the series (docs/environment.md N2), for rotating phasors by a small step
