@@ -114,7 +114,7 @@ _T3, _T5, _T7, _T9, _T11, _T13, _T15, _T17, _T19, _T21 = _tanh_series(11)[1:]
 def _expm1(y):
     """``exp(y) - 1`` for ``|y| <= 2 TANH_ONE`` (T4; tanh only needs this range). The series in
     Estrin's scheme: the same polynomial as Horner's, with a dependency chain of 5 multiply-adds
-    instead of 13 (the observer's tanh is on the critical path of every Runge-Kutta stage)."""
+    instead of 13 (a tanh in an observer sits on the critical path of each Runge-Kutta stage)."""
     k = np.floor(y * _INV_LN2 + 0.5)
     r = (y - k * LN2_HI) - k * LN2_LO
     r2 = r * r

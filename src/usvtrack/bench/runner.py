@@ -16,7 +16,6 @@ import csv
 import io
 import json
 import math
-import sys
 import time
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -29,9 +28,8 @@ from ..io import OutputSet, atomic_path, dumps_toml, write_json, write_text
 from ..scenario import Scenario, read_toml
 from . import leaderboard as lb
 from .score import Cell, TITLES, run_metrics, score_cells
-from .suite import Entry, Suite, import_sources, load_suite, user_entries, variant_name
-from .tune import (Evaluator, Param, Problem, apply, best, default_params, optimise, parameters,
-                   run_costs, simulate_dicts)
+from .suite import Entry, Suite, import_sources, load_suite, user_entries
+from .tune import Evaluator, Param, Problem, apply, best, optimise, parameters
 
 TUNE_DIR = "tune"
 TUNE_FILES = ("best.toml", "history.csv", "convergence.png", "validation.md", "validation.csv", "tuning.json")
