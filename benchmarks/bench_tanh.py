@@ -79,18 +79,18 @@ def main():
     x = np.random.default_rng(0).uniform(-3.0, 3.0, n)
     out = np.empty(n)
     rng = np.random.default_rng(1)
+    libm, own = kernels(_libm_tanh), kernels(trig.tanh)
     print("accuracy of usvtrack.trig.tanh against glibc (400 000 log-uniform points per range)")
     for lo, hi in ((1e-300, 1e-8), (1e-8, 0.25), (0.25, 1.0), (1.0, trig.TANH_ONE)):
         xs = np.exp(rng.uniform(math.log(lo), math.log(hi), 400_000)) * rng.choice([-1.0, 1.0], 400_000)
         ys = np.empty_like(xs)
-        kernels(trig.tanh)[1](xs, ys)
+        own[1](xs, ys)
         ulp = np.abs(ys - np.tanh(xs)) / np.spacing(np.abs(np.tanh(xs)))
         print(f"  |x| in [{lo:g}, {hi:g}]: max {ulp.max():.0f} ulp, {np.mean(ulp == 0):.0%} glibc's bits")
     print(f"\n{'ns per':28s} {'libm':>8s} {'usvtrack':>9s} {'usvtrack/libm':>14s}")
     rows = {"call, latency (chain)": lambda k: per_call(k[0], n, 0.1, n),
             "value, array loop": lambda k: per_call(k[1], n, x, out),
             "observer stage (3 axes)": lambda k: per_call(k[2], n, 0.3, n)}
-    libm, own = kernels(_libm_tanh), kernels(trig.tanh)
     for name, measure in rows.items():
         a, b = measure(libm), measure(own)
         print(f"{name:28s} {a:>8.1f} {b:>9.1f} {b / a:>14.2f}")
