@@ -144,3 +144,71 @@ def test_the_specialised_loop_is_bit_identical_on_a_real_boat():
     many_slow = B.simulate_many(scs, loop="generic")
     assert [strip_timing(m) for m in many_fast] == [strip_timing(m) for m in many_slow]
     assert strip_timing(many_fast[0]) == strip_timing(slow.metrics)
+
+
+def test_component_sources_are_read_once_per_function(monkeypatch):
+    """Naming a specialised loop reads each component's source once per process: it used to cost
+    3 ms of every run (10 components through ``inspect.getsource``)."""
+    from usvtrack.sim import special
+
+    p = prepare(load_scenario({"reference": {"kind": "line"}, "controller": {"kind": "pd"}}))
+    struct = special.structure(p.I, p.tableau)
+    special._source_identity.cache_clear()
+    calls = []
+    real = special.inspect.getsource
+    monkeypatch.setattr(special.inspect, "getsource", lambda f: calls.append(f) or real(f))
+    first = special.key(p.functions, struct)
+    distinct = len({special.python(f) for f in p.functions})
+    assert len(calls) == distinct
+    assert special.key(p.functions, struct) == first
+    assert len(calls) == distinct
+
+
+@pytest.mark.parametrize("method, stages", [("euler", 1), ("rk4", 4), ("heun", 2)])
+def test_the_specialised_run_unrolls_its_stages(method, stages):
+    """The generated ``run`` calls :func:`kernel.stage` once per Runge–Kutta stage with a constant
+    index, and has no loop over the stages left."""
+    import ast
+
+    from usvtrack.sim import special
+
+    p = prepare(load_scenario({"reference": {"kind": "line"}, "controller": {"kind": "pd"},
+                               "simulation": {"method": method}}))
+    tree = ast.parse(special.source(special.structure(p.I, p.tableau)))
+    run = next(f for f in tree.body if isinstance(f, ast.FunctionDef) and f.name == "run")
+    calls = [n for n in ast.walk(run) if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "stage"]
+    assert [c.args[0].value for c in calls] == list(range(stages))
+    assert not [n for n in ast.walk(run) if isinstance(n, ast.For) and "range(1, s)" in ast.unparse(n.iter)]
+
+
+def test_unrolling_computes_what_the_loop_computes():
+    """special._Unroll on a stage loop of its own shape: the same values, copy by copy."""
+    import ast
+    import textwrap
+
+    from usvtrack.sim import special
+
+    src = textwrap.dedent("""
+        def f(x, s):
+            out = [x]
+            for i in range(1, s):
+                y = out[-1] * 2 + i
+                out.append(y)
+            for j in range(0, s):       # another loop variable: unrolled too
+                out.append(j * x)
+            for i in range(0, s):       # a break inside: left alone
+                if i > 5:
+                    break
+                out.append(-i)
+            return out
+        """)
+    tree = ast.parse(src)
+    fn = tree.body[0]
+    special._Unroll(4).visit(fn)
+    ast.fix_missing_locations(tree)
+    assert sum(isinstance(n, ast.For) for n in ast.walk(fn)) == 1
+    space_loop, space_unrolled = {}, {}
+    exec(src, space_loop)
+    exec(compile(tree, "<unrolled>", "exec"), space_unrolled)
+    for x in (0.5, -3.0, 7.25):
+        assert space_unrolled["f"](x, 4) == space_loop["f"](x, 4)

@@ -235,20 +235,26 @@ def test_from_components_with_caller_reference():
     assert cmd.tau[1] == pytest.approx(2.0 * M[1, 0], abs=1e-12)
 
 
-def _peak(fn, n=3000) -> int:
-    """Peak traced memory (bytes) above the start while calling ``fn(i)`` n times."""
+def _peak(fn, n=3000, tries=3) -> tuple[int, int]:
+    """Peak and kept traced memory (bytes) above the start while calling ``fn(i)`` n times; the
+    least of ``tries`` measures, since tracemalloc also sees other threads (pytest-xdist's channel
+    to its controller allocates now and then)."""
     for i in range(50):
         fn(i)
-    tracemalloc.start()
-    try:
-        start, _ = tracemalloc.get_traced_memory()
-        tracemalloc.reset_peak()
-        for i in range(n):
-            fn(i)
-        end, peak = tracemalloc.get_traced_memory()
-    finally:
-        tracemalloc.stop()
-    return peak - start, end - start
+    best = None
+    for _ in range(tries):
+        tracemalloc.start()
+        try:
+            start, _ = tracemalloc.get_traced_memory()
+            tracemalloc.reset_peak()
+            for i in range(n):
+                fn(i)
+            end, peak = tracemalloc.get_traced_memory()
+        finally:
+            tracemalloc.stop()
+        got = (peak - start, end - start)
+        best = got if best is None else (min(best[0], got[0]), min(best[1], got[1]))
+    return best
 
 
 def test_step_allocates_nothing():

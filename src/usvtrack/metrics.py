@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import entry, kernel
+from ._jit import kernel
 from .config import Component, option
 from .errors import ConfigError
 

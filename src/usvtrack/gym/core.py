@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
@@ -25,7 +26,10 @@ from ..trig import sincos
 from ..errors import ConfigError
 from ..sim import buffer
 from ..sim import kernel as K
-from ..sim.simulate import Prepared, prepare
+from ..sim.simulate import prepare
+
+if TYPE_CHECKING:
+    from ..scenario import Scenario
 
 #: The scenario used when none is given (docs/gym.md, "Default scenario").
 DEFAULT_SCENARIO = Path(__file__).with_name("tracking.toml")
@@ -252,7 +256,7 @@ class Options:
             raise ConfigError("control_rate", self.control_rate, "must be a finite number > 0 (Hz)")
 
 
-def load(scenario) -> "Scenario":  # noqa: F821
+def load(scenario) -> Scenario:
     """A scenario from a path, a mapping or a Scenario (None: :data:`DEFAULT_SCENARIO`)."""
     from ..scenario import Scenario, load_scenario
 

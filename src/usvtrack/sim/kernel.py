@@ -263,6 +263,29 @@ def stage_rates(i, ts, S, P, W, KW, I, hydro, adot, forces, zdot, obs):
 
 
 @kernel
+def stage(i, k, t0, h, S, P, Q, W, KW, I, AB, c, hydro, adot, forces, zdot, obs):
+    """Runge–Kutta stage ``i`` of step ``k``: the stage states, the signals at the stage's time and
+    :func:`stage_rates` (its value: the actuators' at-limit flag)."""
+    xp, xa, z, zo = S[0], S[1], S[2], S[3]
+    rp, dp = Q
+    (xs, xas, zs, os, dxp, dxa, dz, dzo, tau, tau_c, ref, d, theta, theta_hat, aux, cache, cd,
+     eo, zo_new, xhat, cmd_new, taua_new) = W
+    Kp, Ka, Kz, Ko = KW
+    continuous = I[I_SAMPLED] == 0
+    combine(xp, Kp, AB, i, i, h, xs)
+    combine(xa, Ka, AB, i, i, h, xas)
+    if continuous:
+        combine(z, Kz, AB, i, i, h, zs)
+        combine(zo, Ko, AB, i, i, h, os)
+    ts = t0 + (k + c[i]) * h
+    if I[I_DIST] != 0:
+        disturbance_at(ts, dp, d, cache)
+    if continuous and I[I_NZC] > 0:
+        reference_at(ts, rp, ref, cache)
+    return stage_rates(i, ts, S, P, W, KW, I, hydro, adot, forces, zdot, obs)
+
+
+@kernel
 def account(t, h, last, at_limit, S, P, W, I, acc):
     """Accumulate the metrics of the sample at ``t`` (stage 0 of its step; Θ already in ``W``);
     ``last``: the final sample, whose tau is not applied."""
@@ -430,7 +453,8 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
 
     The phases of a step that the lock-step lanes share (:mod:`usvtrack.sim.lanes`) are kernels of
     their own: :func:`control_instant`, :func:`stage_rates`, :func:`account`, :func:`guard` and
-    :func:`accept`.
+    :func:`accept`; a Runge–Kutta stage is one call of :func:`stage`, so that a specialised loop
+    can write the loop over stages 1..s-1 out (:class:`usvtrack.sim.special._Unroll`).
     """
     xp, xa, z, zo, xhat_prev, refh, tauc, taua, cmd, flags, queue, ss, es, ev, ext = S
     mp, ap, cp, op, sp, ep, vp, mpar = P
@@ -438,7 +462,7 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
     (xs, xas, zs, os, dxp, dxa, dz, dzo, tau, tau_c, ref, d, theta, theta_hat, aux, cache, cd,
      eo, zo_new, xhat, cmd_new, taua_new) = W
     Kp, Ka, Kz, Ko = KW
-    nzc, nzo, m, log_every = I[I_NZC], I[I_NZO], I[I_M], I[I_LOG_EVERY]
+    nzo, m, log_every = I[I_NZO], I[I_M], I[I_LOG_EVERY]
     sensing, estimating = I[I_SENSORS] != 0, I[I_ESTIMATOR] != 0
     environment, log_cmd, disturbed = I[I_ENV] != 0, I[I_LOG_CMD] != 0, I[I_DIST] != 0
     continuous = I[I_SAMPLED] == 0
@@ -465,57 +489,42 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
                 control_instant(k, t, T, S, P, W, KW, I, AB, c, ref,
                                 hydro, matrices, allocate, estimate, law, zdot, obs, ostep)
             activate(k, S, I)
-        # Runge-Kutta stages (stage 0 is the sample itself)
-        for i in range(s):
-            combine(xp, Kp, AB, i, i, h, xs)
-            combine(xa, Ka, AB, i, i, h, xas)
-            if continuous:
-                combine(z, Kz, AB, i, i, h, zs)
-                combine(zo, Ko, AB, i, i, h, os)
-            ts = t0 + (k + c[i]) * h
-            if disturbed:
-                disturbance_at(ts, dp, d, cache)
-            if continuous and nzc > 0:
-                reference_at(ts, rp, ref, cache)
-            lim_i = stage_rates(i, ts, S, P, W, KW, I, hydro, adot, forces, zdot, obs)
-            if i > 0:
-                continue
-            at_limit = lim_i
-            # sample bookkeeping at t_k: Θ, metrics, log
-            logging = log_every > 0 and (last or relog or k % log_every == 0)
-            if nzo > 0 or logging:
-                lumped_disturbance(xp, dxp, taua, mp, theta)                    # E25
-            if not relog:
-                account(t, h, last, at_limit, S, P, W, I, acc)
-            if logging:
-                log[row, 0] = t
-                j = put(log, row, 1, xp)
-                j = put(log, row, j, xa)
-                j = put(log, row, j, z)
-                j = put(log, row, j, zo)
-                j = put(log, row, j, tau)
-                j = put(log, row, j, tauc)
-                j = put(log, row, j, ref)
-                j = put(log, row, j, d)
-                j = put(log, row, j, theta)
-                j = put(log, row, j, aux)
-                if sensing:
-                    for q in range(6):
-                        log[row, j + q] = ss[q]
-                    j += 6
-                if estimating:
-                    j = put(log, row, j, xhat)
-                if environment:
-                    for q in range(env_mod.OUT_SIZE - env_mod.LOG):
-                        log[row, j + q] = eo[env_mod.LOG + q]
-                    j += env_mod.OUT_SIZE - env_mod.LOG
-                if log_cmd:
-                    j = put(log, row, j, cmd)
-                row += 1
-            if last or relog:
-                break
+        # Runge-Kutta stage 0 is the sample itself; then its bookkeeping at t_k: Θ, metrics, log
+        at_limit = stage(0, k, t0, h, S, P, Q, W, KW, I, AB, c, hydro, adot, forces, zdot, obs)
+        logging = log_every > 0 and (last or relog or k % log_every == 0)
+        if nzo > 0 or logging:
+            lumped_disturbance(xp, dxp, taua, mp, theta)                    # E25
+        if not relog:
+            account(t, h, last, at_limit, S, P, W, I, acc)
+        if logging:
+            log[row, 0] = t
+            j = put(log, row, 1, xp)
+            j = put(log, row, j, xa)
+            j = put(log, row, j, z)
+            j = put(log, row, j, zo)
+            j = put(log, row, j, tau)
+            j = put(log, row, j, tauc)
+            j = put(log, row, j, ref)
+            j = put(log, row, j, d)
+            j = put(log, row, j, theta)
+            j = put(log, row, j, aux)
+            if sensing:
+                for q in range(6):
+                    log[row, j + q] = ss[q]
+                j += 6
+            if estimating:
+                j = put(log, row, j, xhat)
+            if environment:
+                for q in range(env_mod.OUT_SIZE - env_mod.LOG):
+                    log[row, j + q] = eo[env_mod.LOG + q]
+                j += env_mod.OUT_SIZE - env_mod.LOG
+            if log_cmd:
+                j = put(log, row, j, cmd)
+            row += 1
         if last or relog:
             return status, k, bad, row
+        for i in range(1, s):       # the other stages
+            stage(i, k, t0, h, S, P, Q, W, KW, I, AB, c, hydro, adot, forces, zdot, obs)
         # new state, guarded
         combine(xp, Kp, AB, s, s, h, xs)
         combine(xa, Ka, AB, s, s, h, xas)

@@ -8,7 +8,7 @@ whose ``run`` (and ``run_batch``) are the same source, taken from :mod:`usvtrack
 :mod:`usvtrack.sim.batch` by rewriting their syntax trees: the component parameters are removed
 and the names are bound, in the generated module, to inlined copies (``inline="always"``) of the
 component kernels; ``run`` holds its work vectors and fixed-size states on the stack
-(:func:`_on_stack`). Numba compiles it once and caches it on disk like any other function, keyed by
+(:func:`_on_stack`) and calls its Runge–Kutta stages one by one (:class:`_Unroll`). Numba compiles it once and caches it on disk like any other function, keyed by
 the generated file, whose name is a hash of the components' identities and sources (and the cache
 directory is already keyed by usvtrack's own sources and Numba's version).
 
@@ -24,6 +24,8 @@ lanes for a batch whose lanes are already compiled (:func:`use_lanes`). Without 
 from __future__ import annotations
 
 import ast
+import copy
+import functools
 import hashlib
 import importlib.util
 import inspect
@@ -46,12 +48,12 @@ from . import lanes as L
 COMPONENTS = ("hydro", "matrices", "allocate", "adot", "forces", "estimate", "law", "zdot", "obs",
               "ostep")
 #: Functions of kernel.py and batch.py that are regenerated with the components bound.
-_SOURCES = ((K, ("control_instant", "control_step", "run", "stage_rates")),
+_SOURCES = ((K, ("control_instant", "control_step", "run", "stage", "stage_rates")),
             (B, ("run_batch", "step_batch")))
 #: "auto" compiles a specialised loop for work of at least this many integration steps, about
-#: 1.5 min of the general loop. Measured on a 2-core machine: compiling one takes 22-85 s (the PD
-#: and PTC-FTTCS + PTC-SMO ideal loops) and it runs 1.1-1.7x the general loop, so it pays back
-#: after 1-4 minutes of work.
+#: 1.5 min of the general loop. Measured on a 2-core machine: compiling one takes 34-134 s (the PD
+#: and PTC-FTTCS + PTC-SMO ideal loops, single run; the batch kernel 12-16 s more) and it runs
+#: 1.1-1.7x the general loop, so it pays back after 1-6 minutes of work.
 AUTO_STEPS = 200_000_000
 LOOPS = ("auto", "specialised", "lanes", "generic")
 
@@ -70,12 +72,18 @@ def choice(loop: str | None) -> str:
 
 
 def _identity(fn) -> str:
-    """What makes a compiled component distinct: its module, name and source text."""
+    """What makes a compiled component distinct: its module, name and source text (read once per
+    function and code object: reading the source of ten components took 3 ms of every run)."""
     f = python(fn)
+    return _source_identity(f, f.__code__)
+
+
+@functools.lru_cache(maxsize=None)
+def _source_identity(f, code) -> str:
     try:
         src = inspect.getsource(f)
     except (OSError, TypeError):     # no source (e.g. defined in an interactive session)
-        src = repr(f.__code__.co_code)
+        src = repr(code.co_code)
     return f"{f.__module__}:{f.__qualname__}:{hashlib.sha1(src.encode()).hexdigest()}"
 
 
@@ -205,6 +213,40 @@ def _on_stack(fn: ast.FunctionDef, struct) -> None:
     fn.body[start:start] = ast.parse("\n".join(pro + copies(True))).body
 
 
+class _Unroll(ast.NodeTransformer):
+    """Unroll the loops ``for i in range(a, s)`` over the Runge–Kutta stages (``a`` a constant,
+    ``s`` the tableau's stage count) that hold no ``break`` or ``continue``: one copy of the body
+    per stage, ``i`` a constant in each. Every tableau entry of a stage is then a constant, zero
+    terms of the stage sums vanish and the stage derivatives can stay in registers. The same
+    operations in the same order: the same bits."""
+
+    def __init__(self, stages: int):
+        self.stages = stages
+
+    def visit_For(self, node):
+        self.generic_visit(node)
+        it = node.iter
+        if not (isinstance(node.target, ast.Name) and isinstance(it, ast.Call)
+                and isinstance(it.func, ast.Name) and it.func.id == "range" and len(it.args) == 2
+                and isinstance(it.args[0], ast.Constant) and isinstance(it.args[1], ast.Name)
+                and it.args[1].id == "s" and not node.orelse
+                and not any(isinstance(n, (ast.Break, ast.Continue)) for st in node.body for n in ast.walk(st))):
+            return node
+        name = node.target.id
+
+        class Bind(ast.NodeTransformer):
+            def __init__(self, value):
+                self.value = value
+
+            def visit_Name(self, n):
+                if n.id == name and isinstance(n.ctx, ast.Load):
+                    return ast.copy_location(ast.Constant(self.value), n)
+                return n
+
+        return [Bind(i).visit(copy.deepcopy(st)) for i in range(it.args[0].value, self.stages)
+                for st in node.body]
+
+
 def _stripped(module, names, constants, tag, edit=None) -> tuple[list[str], list[str]]:
     """The binding lines and stripped bodies of functions ``names`` of ``module`` (``tag``: its
     name in the generated module; ``edit(name, tree)``: a last change to a syntax tree)."""
@@ -241,7 +283,11 @@ def source(struct) -> str:
     """The generated module's text for a structure (:func:`structure`); the kernels are bound
     after import."""
     lines, bodies = _header(struct), []
-    edit = lambda name, fn: _on_stack(fn, struct) if name == "run" else None    # noqa: E731
+    def edit(name, fn):
+        if name == "run":
+            _Unroll(len(struct[3])).visit(fn)
+            _on_stack(fn, struct)
+
     for module, names in _SOURCES:
         more, text = _stripped(module, names, struct[0], "_K" if module is K else "_B", edit)
         lines += more
@@ -311,6 +357,7 @@ def _module(functions, struct):
     mod.run = entry(mod.run)
     mod.control_instant = kernel(mod.control_instant)
     mod.stage_rates = kernel(mod.stage_rates)
+    mod.stage = kernel(mod.stage)
     mod.control_step = entry(mod.control_step)
     mod.run_batch = entry(parallel=True)(mod.run_batch)
     mod.step_batch = entry(parallel=True, nrt=False)(mod.step_batch)
