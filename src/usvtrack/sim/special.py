@@ -461,17 +461,26 @@ def lanes_cached(p) -> bool:
     return name in _loaded or _on_disk(name, "run_lanes")
 
 
+def lanes_pay(p) -> bool:
+    """Whether lock-step lanes were measured faster than the scalar batch for runs shaped like
+    prepared run ``p``: when the stage derivatives are the plant's and the actuators' alone (no
+    controller or observer state), which is plain arithmetic and vectorises (PD: 1.6-1.7x the
+    scalar batch). With controller or observer states every stage also runs the laws' libm calls
+    (tanh, pow), one lane at a time: PTC-FTTCS + PTC-SMO measured 0.90x the scalar batch once the
+    scalar loop's stages were written out (architecture.md, performance note 9)."""
+    return int(p.I[K.I_NZC]) == 0 and int(p.I[K.I_NZO]) == 0
+
+
 def use_lanes(loop: str | None, p) -> bool:
     """Whether a batch shaped like prepared run ``p`` runs in lock-step lanes
     (:func:`usvtrack.sim.lanes.eligible` runs only): asked for (``loop="lanes"``), or with
-    ``"auto"`` when they are already compiled (:func:`lanes_cached`), which costs nothing and is
-    never slower than the scalar batch (the same bits; measured 1.6-2.3x for PD, 1.0x for
-    PTC-FTTCS + PTC-SMO). "auto" does not compile them: a compile takes 1-5 minutes, and whether it
-    pays is only known after it."""
+    ``"auto"`` when they are already compiled (:func:`lanes_cached`) and measured faster for such
+    runs (:func:`lanes_pay`); the same bits either way. "auto" does not compile them: a compile
+    takes 1-5 minutes, and whether it pays is only known after it."""
     if _jit.DISABLED or not L.eligible(p.I):
         return False
     loop = choice(loop)
-    return loop == "lanes" or (loop == "auto" and lanes_cached(p))
+    return loop == "lanes" or (loop == "auto" and lanes_pay(p) and lanes_cached(p))
 
 
 def use_specialised(loop: str | None, p, steps: int) -> bool:
