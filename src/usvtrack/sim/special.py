@@ -8,9 +8,10 @@ whose ``run`` (and ``run_batch``) are the same source, taken from :mod:`usvtrack
 :mod:`usvtrack.sim.batch` by rewriting their syntax trees: the component parameters are removed
 and the names are bound, in the generated module, to inlined copies (``inline="always"``) of the
 component kernels; ``run`` holds its work vectors and fixed-size states on the stack
-(:func:`_on_stack`) and calls its Runge–Kutta stages one by one (:class:`_Unroll`). Numba compiles it once and caches it on disk like any other function, keyed by
-the generated file, whose name is a hash of the components' identities and sources (and the cache
-directory is already keyed by usvtrack's own sources and Numba's version).
+(:func:`_on_stack`) and calls its Runge–Kutta stages one by one (:class:`_Unroll`). Numba
+compiles it once and caches it on disk like any other function, keyed by the generated file,
+whose name is a hash of the components' identities and sources (and the cache directory is
+already keyed by usvtrack's own sources and Numba's version).
 
 Which loop runs (``loop=`` of :func:`usvtrack.simulate` and :func:`usvtrack.sim.batch.simulate_many`,
 or the environment variable ``USVTRACK_LOOP``): ``"specialised"``, ``"generic"``, ``"lanes"``
@@ -226,11 +227,11 @@ class _Unroll(ast.NodeTransformer):
     def visit_For(self, node):
         self.generic_visit(node)
         it = node.iter
+        jumps = any(isinstance(n, (ast.Break, ast.Continue)) for st in node.body for n in ast.walk(st))
         if not (isinstance(node.target, ast.Name) and isinstance(it, ast.Call)
                 and isinstance(it.func, ast.Name) and it.func.id == "range" and len(it.args) == 2
                 and isinstance(it.args[0], ast.Constant) and isinstance(it.args[1], ast.Name)
-                and it.args[1].id == "s" and not node.orelse
-                and not any(isinstance(n, (ast.Break, ast.Continue)) for st in node.body for n in ast.walk(st))):
+                and it.args[1].id == "s" and not node.orelse and not jumps):
             return node
         name = node.target.id
 
