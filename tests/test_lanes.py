@@ -62,7 +62,7 @@ def test_lanes_equal_the_scalar_batch_at_every_width(case, restore_threads):
     scalar = B.simulate_many(scs, threads=2, loop="generic")
     assert not any(m["diverged"] for m in scalar)
     assert all(same_metrics(a, b) for a, b in zip(scalar, B.simulate_many(scs, threads=2, loop="lanes")))
-    assert all(same_metrics(a, b) for a, b in zip(scalar, B.simulate_many(scs, threads=2)))   # "auto": lanes now
+    assert all(same_metrics(a, b) for a, b in zip(scalar, B.simulate_many(scs, threads=2)))   # "auto"
     numba.set_num_threads(1)
     for width in (1, 3, 8):
         parts = [m for i in range(0, len(scs), width) for m in by_lanes(scs[i:i + width])]

@@ -16,11 +16,12 @@ bit-identical to a single run and do not depend on the block, the batch width or
 committed and its metrics no longer accumulate, while the other lanes go on. Past the end of the
 batch the last run is repeated in the spare lanes and its copies are discarded.
 
-Which runs: asked for with ``loop="lanes"`` (measured: 2.0x the specialised scalar batch for PD,
-1.0x for PTC-FTTCS + PTC-SMO, whose tanh and powers are libm calls; a compile of 1-5 minutes), or
-with ``"auto"`` once compiled (:func:`usvtrack.sim.special.use_lanes`); the continuous loop only (the paper's ideal timing: no ``rate``,
-``delay`` or sensors, so the law acts at every step) without the environment (:func:`eligible`);
-the sampled loop keeps the scalar batch. ``lane_block`` and ``run_lanes`` are templates:
+Which runs: asked for with ``loop="lanes"`` (measured: 1.67x the specialised scalar batch for PD,
+0.90x for PTC-FTTCS + PTC-SMO, whose tanh and powers are libm calls; a compile of 1-5 minutes), or
+with ``"auto"`` once compiled, where they pay (:func:`usvtrack.sim.special.use_lanes`,
+:func:`usvtrack.sim.special.lanes_pay`); the continuous loop only (the paper's ideal timing: no
+``rate``, ``delay`` or sensors, so the law acts at every step) without the environment
+(:func:`eligible`); the sampled loop keeps the scalar batch. ``lane_block`` and ``run_lanes`` are templates:
 :mod:`usvtrack.sim.special` writes them, with the components bound and the array shapes of a group
 of runs, into a generated module (see :func:`usvtrack.sim.special.lanes`).
 """
