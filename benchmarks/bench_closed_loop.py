@@ -6,7 +6,9 @@ RK4, dt = 1e-4) — prints the steps/s of
 * usvtrack's general loop (component kernels as first-class functions) and its specialised loop
   (every kernel inlined, :mod:`usvtrack.sim.special`),
 * a hand-written, fully specialised Numba loop of the same closed loop (``hand_loops.py``: the
-  practical limit; checked here to compute the same trajectory),
+  practical limit), accumulating the simulator's metrics at every step (checked here to compute
+  the same trajectory and the same metrics), and its lean variant (sum of e², max |e| and effort
+  only, the yardstick of earlier rounds),
 * a plain Python + NumPy loop of the same equations (``tests/naive.py``),
 
 and the ratios; then batch throughput (run-steps/s) of usvtrack's specialised scalar batch and of
@@ -67,32 +69,42 @@ def scenarios(t_end: float):
     return pd, ptc
 
 
-def hand_pd(eta0, n):
-    return hand_loops.pd_line(*eta0, 0.0, 0.0, 0.0, DT, n)
+def hand_pd(eta0, n, loop=hand_loops.pd_line_full):
+    return loop(*eta0, 0.0, 0.0, 0.0, DT, n)
 
 
-def hand_ptc(eta0, n):
+def hand_ptc(eta0, n, loop=hand_loops.ptc_line_tv1_full):
     s0 = np.zeros(12)
     s0[:3] = eta0
-    return hand_loops.ptc_line_tv1(s0, DT, n)
+    return loop(s0, DT, n)
 
 
-@njit(parallel=True, cache=True)
-def hand_batch_pd(E0, n):
-    out = np.zeros((E0.shape[0], 9))
-    for r in prange(E0.shape[0]):
-        out[r] = hand_loops.pd_line(E0[r, 0], E0[r, 1], E0[r, 2], 0.0, 0.0, 0.0, DT, n)
-    return out
+def _pd_batch(loop, width):
+    @njit(parallel=True)
+    def batch(E0, n):
+        """A prange of the hand PD loop over the runs' initial poses E0 (runs, 3)."""
+        out = np.zeros((E0.shape[0], width))
+        for r in prange(E0.shape[0]):
+            out[r] = loop(E0[r, 0], E0[r, 1], E0[r, 2], 0.0, 0.0, 0.0, DT, n)
+        return out
+    return batch
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True)
 def hand_batch_ptc(E0, n):
-    out = np.zeros((E0.shape[0], 15))
+    """A prange of the hand PTC-FTTCS + PTC-SMO loop (the simulator's metrics)."""
+    out = np.zeros((E0.shape[0], 12 + len(hand_loops.FULL0)))
     for r in prange(E0.shape[0]):
         s0 = np.zeros(12)
         s0[0], s0[1], s0[2] = E0[r, 0], E0[r, 1], E0[r, 2]
-        out[r] = hand_loops.ptc_line_tv1(s0, DT, n)
+        out[r] = hand_loops.ptc_line_tv1_full(s0, DT, n)
     return out
+
+
+#: the hand PD batch with the simulator's metrics (against usvtrack's batches) and lean (against
+#: the hand lock-step lanes, which keep the lean metrics)
+hand_batch_pd = _pd_batch(hand_loops.pd_line_full, 6 + len(hand_loops.FULL0))
+hand_batch_pd_lean = _pd_batch(hand_loops.pd_line, 9)
 
 
 def _lanes_batch(lanes):
@@ -120,15 +132,41 @@ def instruction_set(dispatcher) -> str:
     return f"{widest}; {packed} packed multiply/add instructions"
 
 
-def check_same(sc, hand, eta0, n):
-    """The hand loop and usvtrack compute the same trajectory (final state, relative 1e-9)."""
+def _settling(last, t_last):
+    """usvtrack's settling time from the last violation (metrics._settling)."""
+    return 0.0 if np.isnan(last) else (None if last >= t_last else last + DT)
+
+
+def check_same(sc, hand, eta0, n, states):
+    """The hand loop and usvtrack compute the same trajectory and the same metrics (relative
+    1e-9); ``n`` steps past the metrics' window start, so that every metric is exercised."""
     res = ut.simulate(sc.updated({"initial.eta": list(eta0), "simulation.t_end": n * DT,
                                   "simulation.log_every": n}))
-    ours = np.array([res[c][-1] for c in ("x", "y", "psi", "u", "v", "r")])
-    theirs = hand(eta0, n)[:6]
+    out = hand(eta0, n)
+    m = dict(zip(hand_loops.FULL_NAMES, out[states:]))
+    ours = [res[c][-1] for c in res.state_labels[:states]]
+    theirs = list(out[:states])
+    um = res.metrics
+    for key, names in (("iae", "iae"), ("itae", "itae"), ("peak_tau", "peak"), ("tau_total_variation", "tv"),
+                       ("peak_tau_after_5s", "peak_after"), ("max_error_after_5s", "me")):
+        ours += list(um[key].values())
+        theirs += [m[f"{names}{i}"] for i in (1, 2, 3)]
+    ours += [um["energy"], um["control_effort"]] + list(um["rms_error_after_5s"].values())
+    theirs += [m["energy"], m["effort"]] + [np.sqrt(m[f"se{i}"] / m["n_after"]) for i in (1, 2, 3)]
+    settle = [um["settling_time"][k] for k in ("0.1", "0.01", "0.001")]
+    their_settle = [_settling(m[f"settle{i}"], n * DT) for i in (1, 2, 3)]
+    if states == 12:
+        settle += [um["observer_settling_time"][k] for k in ("1", "0.1")]
+        their_settle += [_settling(m[f"obs_settle{i}"], n * DT) for i in (1, 2)]
+        ours.append(um["observer_max_error_after_5s"])
+        theirs.append(m["obs_max"])
+    ours, theirs = np.array(ours, dtype=float), np.array(theirs, dtype=float)
     err = np.max(np.abs(ours - theirs) / (1.0 + np.abs(theirs)))
-    if err > 1e-9:
-        raise SystemExit(f"hand loop and usvtrack disagree ({err:.2e}): the benchmark compares different loops")
+    same_settle = all((a is None and b is None) or (a is not None and b is not None and abs(a - b) <= 1.5 * DT)
+                      for a, b in zip(settle, their_settle))
+    if err > 1e-9 or not same_settle:
+        raise SystemExit(f"hand loop and usvtrack disagree ({err:.2e}; settling {settle} against {their_settle}):"
+                         " the benchmark compares different loops")
 
 
 def main():
@@ -140,19 +178,23 @@ def main():
     pd, ptc = scenarios(t_end)
     eta0 = (0.5, -0.3, 0.2)
     print(f"usvtrack {ut.__version__}, {os.cpu_count()} cores; {n:,} steps per run, RK4, dt = {DT:g}\n")
-    header = (f"{'closed loop':30s} {'general':>11s} {'special.':>11s} {'hand':>11s} {'plain':>9s}"
-              f" {'spec/hand':>9s} {'gen/hand':>9s} {'spec/plain':>10s}")
+    header = (f"{'closed loop':30s} {'general':>11s} {'special.':>11s} {'hand':>11s} {'lean hand':>11s}"
+              f" {'plain':>9s} {'spec/hand':>9s} {'spec/lean':>9s} {'gen/hand':>9s} {'spec/plain':>10s}")
     print(header)
-    rows = (("PD, line", pd, hand_pd, "pd", "none"), ("PTC-FTTCS + PTC-SMO, line+tv1", ptc, hand_ptc, "ptc", "tv1"))
-    for name, sc, hand, law, dist in rows:
+    rows = (("PD, line", pd, hand_pd, hand_loops.pd_line, 6, "pd", "none"),
+            ("PTC-FTTCS + PTC-SMO, line+tv1", ptc, hand_ptc, hand_loops.ptc_line_tv1, 12, "ptc", "tv1"))
+    for name, sc, hand, lean, states, law, dist in rows:
         sc = sc.updated({"initial.eta": list(eta0)})
-        check_same(sc, hand, eta0, 2000)
+        check_same(sc, hand, eta0, 60_000, states)
         gen = best_rate(lambda: ut.simulate(sc, loop="generic"), n, repeat)
         spec = best_rate(lambda: ut.simulate(sc, loop="specialised"), n, repeat)
         hnd = best_rate(lambda: hand(eta0, n), n, repeat)
+        lhnd = best_rate(lambda: hand(eta0, n, lean), n, repeat)
         plain = naive.steps_per_second(law, "line", dist, dt=DT, n_steps=plain_steps, repeat=repeat)
-        print(f"{name:30s} {gen:>11,.0f} {spec:>11,.0f} {hnd:>11,.0f} {plain:>9,.0f} {spec / hnd:>9.2f}"
-              f" {gen / hnd:>9.2f} {spec / plain:>9,.0f}x")
+        print(f"{name:30s} {gen:>11,.0f} {spec:>11,.0f} {hnd:>11,.0f} {lhnd:>11,.0f} {plain:>9,.0f}"
+              f" {spec / hnd:>9.2f} {spec / lhnd:>9.2f} {gen / hnd:>9.2f} {spec / plain:>9,.0f}x")
+    print("hand: the simulator's metrics at every step (as usvtrack, checked equal); lean hand: sum of e²,"
+          " max |e| and effort only")
     threads = os.cpu_count() or 1
     runs = 8 * threads
     rng = np.random.default_rng(0)
@@ -178,11 +220,11 @@ def lock_step(n, runs, repeat):
     """The SIMD ceiling: hand lock-step lanes of the PD loop against the hand scalar batch (runs
     in blocks of B lanes, one block per thread at a time)."""
     E0 = np.random.default_rng(1).uniform(-2, 2, (runs, 3))
-    ref = hand_batch_pd(E0, 200)
+    ref = hand_batch_pd_lean(E0, 200)
     print(f"\nlock-step lanes, PD, line (hand-written, struct-of-arrays; run-steps/s; {runs} runs)")
     print(f"{'loop':42s} {'lanes':>5s} {'run-steps/s':>12s} {'vs scalar batch':>15s} {'max |diff|':>10s}")
-    scalar = best_rate(lambda: hand_batch_pd(E0, n), runs * n, repeat)
-    print(f"{'hand scalar batch (prange of pd_line)':42s} {'-':>5s} {scalar:>12,.0f} {1.0:>15.2f} {0.0:>10.1e}")
+    scalar = best_rate(lambda: hand_batch_pd_lean(E0, n), runs * n, repeat)
+    print(f"{'hand scalar batch (prange of lean pd_line)':42s} {'-':>5s} {scalar:>12,.0f} {1.0:>15.2f} {0.0:>10.1e}")
     for label, batch in (("hand lanes, usvtrack.trig sin/cos", lanes_poly), ("hand lanes, libm sin/cos", lanes_libm)):
         for B in (4, 8, 16):
             diff = float(np.max(np.abs(batch(E0, 200, B) - ref)))

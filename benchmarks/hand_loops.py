@@ -1,16 +1,21 @@
 """Hand-written, fully specialised Numba loops of two closed loops: the practical speed limit.
 
 Straight-line scalar code for one fixed configuration each — Cybership II (paper_table2, standard
-c13), RK4 with the control held over each step (ZOH), dt fixed by the caller — with the same
-per-step bookkeeping the simulator does for its metrics (sum of squared errors, max error, control
-effort). No arrays in the step, no branches on options, no function pointers:
+c13), RK4 with the control held over each step (ZOH), dt fixed by the caller. No arrays in the step,
+no branches on options, no function pointers:
 
 * :func:`pd_line`: computed-torque PD (kp = 1, kd = 2) on the line reference, no disturbance;
 * :func:`ptc_line_tv1`: PTC-FTTCS (E34–E38, paper options: ρ switch, E35 derivative, Θ̂
   compensation) with PTC-SMO (E28 tanh form, E29 gains, paper third term) on the line with tv1.
 
-They are used by ``bench_closed_loop.py`` and checked against ``usvtrack.simulate`` there (the final
-states agree to ~1e-9), so the speed ratio compares the same computation.
+Each in two bookkeepings: ``*_full`` accumulates every run metric the simulator accumulates
+(``usvtrack.metrics.accumulate``: settling, windowed RMS and max, peaks, effort, total variation,
+energy, IAE, ITAE, and with the observer Θ (E25) and its error at every step): the same outputs,
+hence the loop to compare usvtrack with. The lean ones keep only the sum of e², max |e| and the
+effort, as earlier rounds measured.
+
+They are used by ``bench_closed_loop.py`` and checked against ``usvtrack.simulate`` there (final
+states and metrics agree to ~1e-9), so the speed ratio compares the same computation.
 """
 
 from __future__ import annotations
@@ -57,39 +62,122 @@ def plant(psi, u, v, r, X, Y, N, dx, dy, dpsi):
             a1 + cp * dx + sp * dy, a2 - sp * dx + cp * dy, a3 + dpsi)
 
 
-@njit(cache=True)
-def pd_line(x0, y0, psi0, u0, v0, r0, h, n):
-    """n RK4 steps of the PD closed loop; returns the final state and (sum e², max |e|, effort)."""
-    x, y, psi, u, v, r = x0, y0, psi0, u0, v0, r0
-    se, me, eff = 0.0, 0.0, 0.0
-    for k in range(n):
-        t = k * h
-        xd, yd, pd = SPEED * t, SPEED * t, 0.2 * t + 2.0
-        sp, cp = sincos(psi)
-        ex, ey, ep = x - xd, y - yd, psi - pd
-        dx_, dy_ = cp * u - sp * v, sp * u + cp * v
-        edx, edy, edp = dx_ - SPEED, dy_ - SPEED, r - 0.2
-        a1, a2, a3 = -2.0 * edx - ex, -2.0 * edy - ey, -2.0 * edp - ep
-        b1, b2 = a1 + r * dy_, a2 - r * dx_              # a - S(r) eta_dot
-        q1, q2, q3 = cp * b1 + sp * b2, -sp * b1 + cp * b2, a3
-        n1, n2, n3 = hydro(u, v, r)
-        X, Y, N = n1 + M11 * q1, n2 + M22 * q2 + M23 * q3, n3 + M23 * q2 + M33 * q3
-        se += ex * ex + ey * ey + ep * ep
-        me = max(me, abs(ex), abs(ey), abs(ep))
+# -- run metrics -----------------------------------------------------------------------------
+#
+# Two bookkeepings with one interface, ``step(m, k, t, h, e1, e2, e3, X, Y, N, u, v, r, obs_err,
+# applied)`` on a tuple ``m`` of scalars: ``lean`` (sum of e², max |e|, effort over the applied
+# steps) and ``full``: what the simulator accumulates (``usvtrack.metrics.accumulate``), specialised
+# for this file's configuration (window from T_AFTER, settling and observer thresholds below, ideal
+# actuators: tau_c = tau, never saturated), including the final sample (``applied`` False).
+
+T_AFTER = 5.0
+EPS1, EPS2, EPS3, OBS1, OBS2 = 0.1, 0.01, 0.001, 1.0, 0.1
+nan = math.nan
+LEAN0 = (0.0, 0.0, 0.0)
+#: settle (3), observer settle (2), samples after T_AFTER, sum e² (3), max |e| (3), observer max,
+#: effort, peak tau (3), peak tau after (3), total variation (3), previous tau (3), energy, IAE
+#: (3), ITAE (3)
+FULL0 = (nan, nan, nan, nan, nan) + (0.0,) * 28
+FULL_NAMES = ("settle1", "settle2", "settle3", "obs_settle1", "obs_settle2", "n_after", "se1",
+              "se2", "se3", "me1", "me2", "me3", "obs_max", "effort", "peak1", "peak2", "peak3",
+              "peak_after1", "peak_after2", "peak_after3", "tv1", "tv2", "tv3", "prev1", "prev2",
+              "prev3", "energy", "iae1", "iae2", "iae3", "itae1", "itae2", "itae3")
+
+
+@njit(inline="always")
+def lean(m, k, t, h, e1, e2, e3, X, Y, N, u, v, r, obs_err, applied):
+    if not applied:
+        return m
+    se, me, eff = m
+    return (se + e1 * e1 + e2 * e2 + e3 * e3, max(me, abs(e1), abs(e2), abs(e3)),
+            eff + (X * X + Y * Y + N * N) * h)
+
+
+@njit(inline="always")
+def full(m, k, t, h, e1, e2, e3, X, Y, N, u, v, r, obs_err, applied):
+    (s1, s2, s3, o1, o2, na, q1, q2, q3, x1, x2, x3, om, eff, p1, p2, p3, a1, a2, a3,
+     v1, v2, v3, t1, t2, t3, en, i1, i2, i3, j1, j2, j3) = m
+    b1, b2, b3 = abs(e1), abs(e2), abs(e3)
+    emax = max(b1, b2, b3)
+    s1, s2, s3 = (t if emax >= EPS1 else s1), (t if emax >= EPS2 else s2), (t if emax >= EPS3 else s3)
+    if obs_err >= 0.0:
+        o1, o2 = (t if obs_err >= OBS1 else o1), (t if obs_err >= OBS2 else o2)
+    late = t >= T_AFTER
+    if late:
+        na += 1.0
+        q1, q2, q3 = q1 + e1 * e1, q2 + e2 * e2, q3 + e3 * e3
+        x1, x2, x3 = max(x1, b1), max(x2, b2), max(x3, b3)
+        if obs_err >= 0.0:
+            om = max(om, obs_err)
+    if applied:
         eff += (X * X + Y * Y + N * N) * h
-        k1 = plant(psi, u, v, r, X, Y, N, 0.0, 0.0, 0.0)
-        k2 = plant(psi + 0.5 * h * k1[2], u + 0.5 * h * k1[3], v + 0.5 * h * k1[4], r + 0.5 * h * k1[5],
-                   X, Y, N, 0.0, 0.0, 0.0)
-        k3 = plant(psi + 0.5 * h * k2[2], u + 0.5 * h * k2[3], v + 0.5 * h * k2[4], r + 0.5 * h * k2[5],
-                   X, Y, N, 0.0, 0.0, 0.0)
-        k4 = plant(psi + h * k3[2], u + h * k3[3], v + h * k3[4], r + h * k3[5], X, Y, N, 0.0, 0.0, 0.0)
-        x += h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-        y += h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-        psi += h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-        u += h / 6.0 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
-        v += h / 6.0 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
-        r += h / 6.0 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
-    return np.array([x, y, psi, u, v, r, se, me, eff])
+        c1, c2, c3 = abs(X), abs(Y), abs(N)
+        p1, p2, p3 = max(p1, c1), max(p2, c2), max(p3, c3)
+        if late:
+            a1, a2, a3 = max(a1, c1), max(a2, c2), max(a3, c3)
+        if k > 0:
+            v1, v2, v3 = v1 + abs(X - t1), v2 + abs(Y - t2), v3 + abs(N - t3)
+        t1, t2, t3 = X, Y, N
+        en += abs(X * u + Y * v + N * r) * h
+        b1, b2, b3 = b1 * h, b2 * h, b3 * h
+        i1, i2, i3 = i1 + b1, i2 + b2, i3 + b3
+        j1, j2, j3 = j1 + t * b1, j2 + t * b2, j3 + t * b3
+    return (s1, s2, s3, o1, o2, na, q1, q2, q3, x1, x2, x3, om, eff, p1, p2, p3, a1, a2, a3,
+            v1, v2, v3, t1, t2, t3, en, i1, i2, i3, j1, j2, j3)
+
+
+@njit(inline="always")
+def packed(states, m):
+    """The final states and the metrics tuple as one array."""
+    out = np.empty(len(states) + len(m))
+    for i in range(len(states)):
+        out[i] = states[i]
+    for i in range(len(m)):
+        out[len(states) + i] = m[i]
+    return out
+
+
+def _pd(metrics, m0):
+    @njit(cache=True)
+    def pd_line(x0, y0, psi0, u0, v0, r0, h, n):
+        """n RK4 steps of the PD closed loop; returns the final state and the metrics."""
+        x, y, psi, u, v, r = x0, y0, psi0, u0, v0, r0
+        m = m0
+        for k in range(n + 1):
+            t = k * h
+            xd, yd, pd = SPEED * t, SPEED * t, 0.2 * t + 2.0
+            sp, cp = sincos(psi)
+            ex, ey, ep = x - xd, y - yd, psi - pd
+            dx_, dy_ = cp * u - sp * v, sp * u + cp * v
+            edx, edy, edp = dx_ - SPEED, dy_ - SPEED, r - 0.2
+            a1, a2, a3 = -2.0 * edx - ex, -2.0 * edy - ey, -2.0 * edp - ep
+            b1, b2 = a1 + r * dy_, a2 - r * dx_              # a - S(r) eta_dot
+            q1, q2, q3 = cp * b1 + sp * b2, -sp * b1 + cp * b2, a3
+            n1, n2, n3 = hydro(u, v, r)
+            X, Y, N = n1 + M11 * q1, n2 + M22 * q2 + M23 * q3, n3 + M23 * q2 + M33 * q3
+            m = metrics(m, k, t, h, ex, ey, ep, X, Y, N, u, v, r, -1.0, k < n)
+            if k == n:
+                break
+            k1 = plant(psi, u, v, r, X, Y, N, 0.0, 0.0, 0.0)
+            k2 = plant(psi + 0.5 * h * k1[2], u + 0.5 * h * k1[3], v + 0.5 * h * k1[4],
+                       r + 0.5 * h * k1[5], X, Y, N, 0.0, 0.0, 0.0)
+            k3 = plant(psi + 0.5 * h * k2[2], u + 0.5 * h * k2[3], v + 0.5 * h * k2[4],
+                       r + 0.5 * h * k2[5], X, Y, N, 0.0, 0.0, 0.0)
+            k4 = plant(psi + h * k3[2], u + h * k3[3], v + h * k3[4], r + h * k3[5], X, Y, N,
+                       0.0, 0.0, 0.0)
+            x += h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+            y += h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+            psi += h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+            u += h / 6.0 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
+            v += h / 6.0 * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
+            r += h / 6.0 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
+        return packed((x, y, psi, u, v, r), m)
+    return pd_line
+
+
+#: the PD loop with (sum e², max |e|, effort) and with the simulator's metrics (FULL_NAMES)
+pd_line = _pd(lean, LEAN0)
+pd_line_full = _pd(full, FULL0)
 
 
 # PTC-FTTCS (Table 3 defaults) and PTC-SMO (E29 gains)
@@ -151,49 +239,61 @@ def ptc_rhs(t, psi, u, v, r, o1, o2, o3, o4, o5, o6, X, Y, N):
     return p, (q1[0], q2[0], q3[0], q1[1], q2[1], q3[1])
 
 
-@njit(cache=True)
-def ptc_line_tv1(s0, h, n):
-    """n RK4 steps of the PTC-FTTCS + PTC-SMO closed loop from the 12 states ``s0``; returns the
-    final states and (sum e², max |e|, effort)."""
-    x, y, psi, u, v, r = s0[0], s0[1], s0[2], s0[3], s0[4], s0[5]
-    o1, o2, o3, o4, o5, o6 = s0[6], s0[7], s0[8], s0[9], s0[10], s0[11]
-    se, me, eff = 0.0, 0.0, 0.0
-    for k in range(n):
-        t = k * h
-        sp, cp = sincos(psi)
-        ex, ey, ep = x - SPEED * t, y - SPEED * t, psi - (0.2 * t + 2.0)
-        edx, edy, edp = cp * u - sp * v - SPEED, sp * u + cp * v - SPEED, r - 0.2
-        w1, w2, w3 = ptc_axis(ex, edx, 0.0, o4), ptc_axis(ey, edy, 0.0, o5), ptc_axis(ep, edp, 0.0, o6)
-        q1, q2 = cp * w1 + sp * w2, -sp * w1 + cp * w2              # tau = M R^T w
-        X, Y, N = M11 * q1, M22 * q2 + M23 * w3, M23 * q2 + M33 * w3
-        se += ex * ex + ey * ey + ep * ep
-        me = max(me, abs(ex), abs(ey), abs(ep))
-        eff += (X * X + Y * Y + N * N) * h
-        p1, g1 = ptc_rhs(t, psi, u, v, r, o1, o2, o3, o4, o5, o6, X, Y, N)
-        hh = 0.5 * h
-        p2, g2 = ptc_rhs(t + hh, psi + hh * p1[2], u + hh * p1[3], v + hh * p1[4], r + hh * p1[5],
-                         o1 + hh * g1[0], o2 + hh * g1[1], o3 + hh * g1[2], o4 + hh * g1[3],
-                         o5 + hh * g1[4], o6 + hh * g1[5], X, Y, N)
-        p3, g3 = ptc_rhs(t + hh, psi + hh * p2[2], u + hh * p2[3], v + hh * p2[4], r + hh * p2[5],
-                         o1 + hh * g2[0], o2 + hh * g2[1], o3 + hh * g2[2], o4 + hh * g2[3],
-                         o5 + hh * g2[4], o6 + hh * g2[5], X, Y, N)
-        p4, g4 = ptc_rhs(t + h, psi + h * p3[2], u + h * p3[3], v + h * p3[4], r + h * p3[5],
-                         o1 + h * g3[0], o2 + h * g3[1], o3 + h * g3[2], o4 + h * g3[3],
-                         o5 + h * g3[4], o6 + h * g3[5], X, Y, N)
-        w = h / 6.0
-        x += w * (p1[0] + 2.0 * p2[0] + 2.0 * p3[0] + p4[0])
-        y += w * (p1[1] + 2.0 * p2[1] + 2.0 * p3[1] + p4[1])
-        psi += w * (p1[2] + 2.0 * p2[2] + 2.0 * p3[2] + p4[2])
-        u += w * (p1[3] + 2.0 * p2[3] + 2.0 * p3[3] + p4[3])
-        v += w * (p1[4] + 2.0 * p2[4] + 2.0 * p3[4] + p4[4])
-        r += w * (p1[5] + 2.0 * p2[5] + 2.0 * p3[5] + p4[5])
-        o1 += w * (g1[0] + 2.0 * g2[0] + 2.0 * g3[0] + g4[0])
-        o2 += w * (g1[1] + 2.0 * g2[1] + 2.0 * g3[1] + g4[1])
-        o3 += w * (g1[2] + 2.0 * g2[2] + 2.0 * g3[2] + g4[2])
-        o4 += w * (g1[3] + 2.0 * g2[3] + 2.0 * g3[3] + g4[3])
-        o5 += w * (g1[4] + 2.0 * g2[4] + 2.0 * g3[4] + g4[4])
-        o6 += w * (g1[5] + 2.0 * g2[5] + 2.0 * g3[5] + g4[5])
-    return np.array([x, y, psi, u, v, r, o1, o2, o3, o4, o5, o6, se, me, eff])
+def _ptc(metrics, m0):
+    @njit(cache=True)
+    def ptc_line_tv1(s0, h, n):
+        """n RK4 steps of the PTC-FTTCS + PTC-SMO closed loop from the 12 states ``s0``; returns
+        the final states and the metrics."""
+        x, y, psi, u, v, r = s0[0], s0[1], s0[2], s0[3], s0[4], s0[5]
+        o1, o2, o3, o4, o5, o6 = s0[6], s0[7], s0[8], s0[9], s0[10], s0[11]
+        m = m0
+        for k in range(n + 1):
+            t = k * h
+            sp, cp = sincos(psi)
+            ex, ey, ep = x - SPEED * t, y - SPEED * t, psi - (0.2 * t + 2.0)
+            edx, edy, edp = cp * u - sp * v - SPEED, sp * u + cp * v - SPEED, r - 0.2
+            w1, w2, w3 = ptc_axis(ex, edx, 0.0, o4), ptc_axis(ey, edy, 0.0, o5), ptc_axis(ep, edp, 0.0, o6)
+            q1, q2 = cp * w1 + sp * w2, -sp * w1 + cp * w2              # tau = M R^T w
+            X, Y, N = M11 * q1, M22 * q2 + M23 * w3, M23 * q2 + M33 * w3
+            p1, g1 = ptc_rhs(t, psi, u, v, r, o1, o2, o3, o4, o5, o6, X, Y, N)
+            # Θ = R nu_dot + S(r) eta_dot - R M^-1 tau (E25) against the observer's estimate
+            m1, m2, m3 = I11 * X, I22 * Y + I23 * N, I23 * Y + I33 * N
+            th1 = cp * p1[3] - sp * p1[4] - r * p1[1] - (cp * m1 - sp * m2)
+            th2 = sp * p1[3] + cp * p1[4] + r * p1[0] - (sp * m1 + cp * m2)
+            th3 = p1[5] - m3
+            obs_err = max(abs(th1 - o4), abs(th2 - o5), abs(th3 - o6))
+            m = metrics(m, k, t, h, ex, ey, ep, X, Y, N, u, v, r, obs_err, k < n)
+            if k == n:
+                break
+            hh = 0.5 * h
+            p2, g2 = ptc_rhs(t + hh, psi + hh * p1[2], u + hh * p1[3], v + hh * p1[4], r + hh * p1[5],
+                             o1 + hh * g1[0], o2 + hh * g1[1], o3 + hh * g1[2], o4 + hh * g1[3],
+                             o5 + hh * g1[4], o6 + hh * g1[5], X, Y, N)
+            p3, g3 = ptc_rhs(t + hh, psi + hh * p2[2], u + hh * p2[3], v + hh * p2[4], r + hh * p2[5],
+                             o1 + hh * g2[0], o2 + hh * g2[1], o3 + hh * g2[2], o4 + hh * g2[3],
+                             o5 + hh * g2[4], o6 + hh * g2[5], X, Y, N)
+            p4, g4 = ptc_rhs(t + h, psi + h * p3[2], u + h * p3[3], v + h * p3[4], r + h * p3[5],
+                             o1 + h * g3[0], o2 + h * g3[1], o3 + h * g3[2], o4 + h * g3[3],
+                             o5 + h * g3[4], o6 + h * g3[5], X, Y, N)
+            w = h / 6.0
+            x += w * (p1[0] + 2.0 * p2[0] + 2.0 * p3[0] + p4[0])
+            y += w * (p1[1] + 2.0 * p2[1] + 2.0 * p3[1] + p4[1])
+            psi += w * (p1[2] + 2.0 * p2[2] + 2.0 * p3[2] + p4[2])
+            u += w * (p1[3] + 2.0 * p2[3] + 2.0 * p3[3] + p4[3])
+            v += w * (p1[4] + 2.0 * p2[4] + 2.0 * p3[4] + p4[4])
+            r += w * (p1[5] + 2.0 * p2[5] + 2.0 * p3[5] + p4[5])
+            o1 += w * (g1[0] + 2.0 * g2[0] + 2.0 * g3[0] + g4[0])
+            o2 += w * (g1[1] + 2.0 * g2[1] + 2.0 * g3[1] + g4[1])
+            o3 += w * (g1[2] + 2.0 * g2[2] + 2.0 * g3[2] + g4[2])
+            o4 += w * (g1[3] + 2.0 * g2[3] + 2.0 * g3[3] + g4[3])
+            o5 += w * (g1[4] + 2.0 * g2[4] + 2.0 * g3[4] + g4[4])
+            o6 += w * (g1[5] + 2.0 * g2[5] + 2.0 * g3[5] + g4[5])
+        return packed((x, y, psi, u, v, r, o1, o2, o3, o4, o5, o6), m)
+    return ptc_line_tv1
+
+
+ptc_line_tv1 = _ptc(lean, LEAN0)
+ptc_line_tv1_full = _ptc(full, FULL0)
 
 
 # -- lock-step lanes: the SIMD ceiling of a batch ------------------------------------------------

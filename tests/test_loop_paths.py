@@ -146,13 +146,42 @@ def test_the_specialised_loop_is_bit_identical_on_a_real_boat():
     assert strip_timing(many_fast[0]) == strip_timing(slow.metrics)
 
 
+@pytest.mark.parametrize("reference, disturbance", [
+    ({"kind": "lemniscate"}, {"kind": "tv2"}),                  # cosine terms, tangent heading
+    ({"kind": "waypoints"}, {"kind": "harmonic", "bias": [0.1, 0.0, -0.2],
+                             "terms": [{"axis": "x", "amplitude": 0.5, "omega": 2.0, "phase": 0.3},
+                                       {"axis": "x", "amplitude": 0.2, "omega": 5.0, "phase": 0.0}]}),
+    ({"kind": "zigzag"}, {"kind": "tv1"}),                      # 7 ramps per axis, tangent heading
+])
+def test_signals_with_constant_term_counts_are_the_general_ones(reference, disturbance):
+    """A specialised loop evaluates the reference and the disturbance with their term counts
+    constant (``special._signals_source``, ``signals.counted``): the values of
+    ``kernel.reference_at`` and ``disturbance_at``, bit for bit, at times across every term's
+    support. (The generated functions run as Python here, calling the compiled evaluations: one
+    compile for every case; the loops that inline them are checked by the bit-identity tests.)"""
+    from usvtrack.sim import special
+
+    p = prepare(load_scenario({"reference": reference, "disturbance": disturbance, "controller": {"kind": "pd"}}))
+    counts = special.signal_counts(p.Q)
+    assert any(n for signal in counts for axis in signal for n in axis[1:])
+    namespace = {"_signals": signals}
+    exec(special._signals_source(counts), namespace)
+    for name, general, packed, size in (("reference_at", K.reference_at, p.Q[0], 9),
+                                        ("disturbance_at", K.disturbance_at, p.Q[1], 3)):
+        for t in np.linspace(0.0, 120.0, 397):
+            a, b = np.zeros(size), np.zeros(size)
+            namespace[name](t, packed, a, np.full(2, np.nan))
+            general(t, packed, b, np.full(2, np.nan))
+            assert a.tobytes() == b.tobytes(), (name, t, a, b)
+
+
 def test_component_sources_are_read_once_per_function(monkeypatch):
     """Naming a specialised loop reads each component's source once per process: it used to cost
     3 ms of every run (10 components through ``inspect.getsource``)."""
     from usvtrack.sim import special
 
     p = prepare(load_scenario({"reference": {"kind": "line"}, "controller": {"kind": "pd"}}))
-    struct = special.structure(p.I, p.tableau)
+    struct = special.structure(p.I, p.tableau, p.Q)
     special._source_identity.cache_clear()
     calls = []
     real = special.inspect.getsource
@@ -174,7 +203,7 @@ def test_the_specialised_run_unrolls_its_stages(method, stages):
 
     p = prepare(load_scenario({"reference": {"kind": "line"}, "controller": {"kind": "pd"},
                                "simulation": {"method": method}}))
-    tree = ast.parse(special.source(special.structure(p.I, p.tableau)))
+    tree = ast.parse(special.source(special.structure(p.I, p.tableau, p.Q)))
     run = next(f for f in tree.body if isinstance(f, ast.FunctionDef) and f.name == "run")
     calls = [n for n in ast.walk(run) if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "stage"]
     assert [c.args[0].value for c in calls] == list(range(stages))

@@ -93,6 +93,13 @@ def pack(signals: tuple[Signal, Signal, Signal], width: int | None = None) -> np
     return np.stack([s.row(w) for s in signals])
 
 
+def counts(packed: np.ndarray) -> tuple:
+    """Per axis of a packed signal: (tangent heading, cosine, step and ramp terms), the entries
+    that fix the code paths of its evaluation."""
+    return tuple((int(row[TANGENT] != 0.0), int(row[N_COS]), int(row[N_STEP]), int(row[N_RAMP]))
+                 for row in np.asarray(packed, dtype=float))
+
+
 def is_zero(packed: np.ndarray) -> bool:
     """Whether a packed signal is identically zero (every row: no bias, rate, hyperbolic term,
     tangent heading, and every term's amplitude, height or slope zero)."""
@@ -116,6 +123,14 @@ def _row(t, packed, axis, order):
     """Value, first and second derivative of the family member ``packed[axis]`` (T1, T2 and the
     terms of the module docstring); the derivatives of cosine, step and ramp terms only for
     ``order > 0``."""
+    return counted(t, packed, axis, order, int(packed[axis, N_COS]), int(packed[axis, N_STEP]),
+                   int(packed[axis, N_RAMP]))
+
+
+@kernel
+def counted(t, packed, axis, order, n_cos, n_step, n_ramp):
+    """:func:`_row` with the row's term counts given (constants in a specialised loop,
+    :mod:`usvtrack.sim.special`, where the loops over absent terms vanish)."""
     c0, c1, a, t0 = packed[axis, 0], packed[axis, 1], packed[axis, 2], packed[axis, 3]
     v = c0 + c1 * t
     dv = c1 + 0.0 * t
@@ -126,7 +141,7 @@ def _row(t, packed, axis, order):
         dv = dv - a * q * q
         ddv = ddv + 2.0 * a * q * q * q
     k0 = HEAD
-    k1 = k0 + 3 * int(packed[axis, N_COS])
+    k1 = k0 + 3 * n_cos
     for k in range(k0, k1, 3):
         amp = packed[axis, k]
         if amp != 0.0:
@@ -137,7 +152,7 @@ def _row(t, packed, axis, order):
             if order > 0:
                 dv = dv - amp * w * s
                 ddv = ddv - amp * w * w * c
-    k2 = k1 + 3 * int(packed[axis, N_STEP])
+    k2 = k1 + 3 * n_step
     for k in range(k1, k2, 3):                  # smooth steps (T1)
         h = packed[axis, k]
         if h != 0.0:
@@ -147,7 +162,7 @@ def _row(t, packed, axis, order):
             if order > 0:
                 dv = dv + h * 30.0 * u * u * (1.0 - u) * (1.0 - u) / T
                 ddv = ddv + h * 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (T * T)
-    k3 = k2 + 3 * int(packed[axis, N_RAMP])
+    k3 = k2 + 3 * n_ramp
     for k in range(k2, k3, 3):                  # smooth ramps (T2)
         g = packed[axis, k]
         if g != 0.0:

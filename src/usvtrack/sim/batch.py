@@ -19,6 +19,7 @@ import numpy as np
 from numba import prange, types
 
 from .. import environment as env_mod
+from .. import signals
 from .._jit import (ADOT_T, ALLOC_T, EST_T, FORCES_T, HYDRO_T, LAW_T, MATRICES_T, OBS_T, OSTEP_T,
                     ZDOT_T, compiled, entry, float64, int64, kernel, python)
 from . import kernel as K
@@ -134,7 +135,8 @@ def _structure(p: Prepared):
     I = p.I.copy()
     I[K.I_LOG_EVERY] = 0
     return (tuple(python(f) for f in p.functions), I.tobytes(), tuple(a.shape for a in p.S),
-            tuple(a.shape for a in p.P), p.tableau[0].tobytes(), p.tableau[1].tobytes())
+            tuple(a.shape for a in p.P), p.tableau[0].tobytes(), p.tableau[1].tobytes(),
+            tuple(signals.counts(q) for q in p.Q))
 
 
 def simulate_many(scenarios: Sequence["Scenario"], *, threads: int | None = None,
