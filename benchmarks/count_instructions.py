@@ -7,8 +7,9 @@ executes does not. This counts them with valgrind's callgrind for
   loop of ``bench_closed_loop.py``,
 * the hand loops of the same closed loop (``hand_loops.py``): with the simulator's metrics, and lean,
 
-and prints, per compiled function, the instructions per integration step (its own instructions,
-not those of the functions it calls) and the total. The code is compiled for one fixed CPU model
+and prints the instructions per integration step executed in compiled code (the difference of
+two runs of different lengths; libm's own instructions are not counted) and, per compiled
+function, its own instructions per step (not those of the functions it calls). The code is compiled for one fixed CPU model
 (``NUMBA_CPU_NAME=haswell``: AVX2 and FMA, which valgrind executes; this machine's own model may
 have AVX-512, which it does not), warmed in a process of its own, then counted, so that Numba
 loads it from its cache instead of compiling under valgrind. Needs ``valgrind`` (Debian's package).
@@ -88,18 +89,25 @@ def self_costs(path: str) -> dict[str, int]:
     return dict(costs)
 
 
-def count(law: str, subject: str, steps: int, env: dict) -> dict[str, float]:
-    """Instructions per step of each JIT function with at least 5 per step (the loop, and the
-    functions it calls)."""
-    code = CHILD.format(here=HERE, law=law, subject=subject, steps=steps)
-    warm = CHILD.format(here=HERE, law=law, subject=subject, steps=100)
-    subprocess.run([sys.executable, "-c", warm], env=env, check=True)    # compile, or load
+def _counted(code: str, env: dict) -> dict[str, int]:
     with tempfile.NamedTemporaryFile(suffix=".callgrind") as out:
         subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out.name}",
                         sys.executable, "-c", code], env=env, check=True,
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        costs = self_costs(out.name)
-    return {fn: c / steps for fn, c in sorted(costs.items(), key=lambda kv: -kv[1]) if c >= 5 * steps}
+        return self_costs(out.name)
+
+
+def count(law: str, subject: str, steps: int, env: dict) -> tuple[float, list[float]]:
+    """Instructions per step of a subject: the difference of two counted runs, ``steps`` and
+    ``3 steps`` long (what does not grow with the steps, such as loading the code, cancels), and
+    the instructions per step of each compiled function of the longer run with at least 20."""
+    subprocess.run([sys.executable, "-c", CHILD.format(here=HERE, law=law, subject=subject, steps=100)],
+                   env=env, check=True)                                       # compile, or load
+    brief, lengthy = (_counted(CHILD.format(here=HERE, law=law, subject=subject, steps=n), env)
+                   for n in (steps, 3 * steps))
+    per_step = (sum(lengthy.values()) - sum(brief.values())) / (2 * steps)
+    functions = sorted((c / (3 * steps) for c in lengthy.values() if c >= 20 * 3 * steps), reverse=True)
+    return per_step, functions
 
 
 def main():
@@ -114,9 +122,8 @@ def main():
     print(f"{args.law}: instructions per integration step ({args.steps:,} steps; code for haswell)")
     totals = {}
     for subject in SUBJECTS[args.law]:
-        per_step = count(args.law, subject, args.steps, env)
-        totals[subject] = sum(per_step.values())
-        print(f"{subject:20s} {totals[subject]:8.0f}   " + ", ".join(f"{v:.0f}" for v in per_step.values()))
+        totals[subject], functions = count(args.law, subject, args.steps, env)
+        print(f"{subject:20s} {totals[subject]:8.0f}   (per function: " + ", ".join(f"{v:.0f}" for v in functions) + ")")
     hand = totals[SUBJECTS[args.law][1]]
     print(f"usvtrack / hand (simulator's metrics): {totals['usvtrack'] / hand:.2f}")
     shutil.rmtree(cache, ignore_errors=True)
