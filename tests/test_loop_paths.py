@@ -181,7 +181,7 @@ def test_component_sources_are_read_once_per_function(monkeypatch):
     from usvtrack.sim import special
 
     p = prepare(load_scenario({"reference": {"kind": "line"}, "controller": {"kind": "pd"}}))
-    struct = special.structure(p.I, p.tableau, p.Q)
+    struct = special.structure(p)
     special._source_identity.cache_clear()
     calls = []
     real = special.inspect.getsource
@@ -203,7 +203,7 @@ def test_the_specialised_run_unrolls_its_stages(method, stages):
 
     p = prepare(load_scenario({"reference": {"kind": "line"}, "controller": {"kind": "pd"},
                                "simulation": {"method": method}}))
-    tree = ast.parse(special.source(special.structure(p.I, p.tableau, p.Q)))
+    tree = ast.parse(special.source(special.structure(p)))
     run = next(f for f in tree.body if isinstance(f, ast.FunctionDef) and f.name == "run")
     calls = [n for n in ast.walk(run) if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "stage"]
     assert [c.args[0].value for c in calls] == list(range(stages))

@@ -10,13 +10,14 @@ from hypothesis import strategies as st
 import naive
 from conftest import run, scenario_dict
 from usvtrack import ConfigError, load_scenario
-from usvtrack.model import accelerations, lumped_disturbance
+from usvtrack.model import accelerations, disturb, lumped_disturbance
 from usvtrack.vessels.cybership2 import COEFFICIENTS, PARAMETER_SETS, Cybership2, coriolis_damping
 
 
 def plant_rhs(x, tau, d, mp, dx):
     """The plant derivative as the loop computes it (no current): E4, E5, E10."""
-    accelerations(x, tau, d, *coriolis_damping(x[3], x[4], x[5], mp), mp, dx)
+    accelerations(x, tau, *coriolis_damping(x[3], x[4], x[5], mp), mp, dx)
+    disturb(x[2], d, dx)
 
 #: Physically meaningful envelope for the 1.255 m model ship: |u| <= 2 m/s, |v| <= 1 m/s,
 #: |r| <= 1 rad/s.

@@ -171,7 +171,7 @@ def test_against_mss_otter(i, case):
     # the plant derivative as the loop forms it: M^-1 (tau - hydro(nu_r)) + d(nu_c)/dt (V1)
     x = np.array([0.0, 0.0, psi, u, v, r])
     dx = np.zeros(6)
-    accelerations(x, np.zeros(3), np.zeros(3), *n, mp, dx)
+    accelerations(x, np.zeros(3), *n, mp, dx)
     nu_dot = dx[3:] + np.array([r * v_c, -r * u_c, 0.0])
     expected = np.array(REFERENCE["nu_dot_3dof"][i])
     np.testing.assert_allclose(nu_dot, expected, rtol=0, atol=1e-10 * max(1.0, np.abs(expected).max()))

@@ -100,17 +100,21 @@ def cd_apply(mp, a, b, c):
 
 
 @kernel
-def accelerations(x, tau, d, n1, n2, n3, mp, dx):
-    """Write (eta_dot, nu_dot) of E4/E5 into ``dx[0:6]`` for hydrodynamic forces n = C nu + D nu.
-
-    The paper's disturbance enters as delta = M R^T d (E10); ``M^-1 delta = R^T d`` needs no
-    multiplication by M.
-    """
+def accelerations(x, tau, n1, n2, n3, mp, dx):
+    """Write (eta_dot, nu_dot) of E4/E5 into ``dx[0:6]`` for hydrodynamic forces n = C nu + D nu
+    (without the disturbance: :func:`disturb`)."""
     psi, u, v, r = x[2], x[3], x[4], x[5]
     dx[0], dx[1], dx[2] = rot(psi, u, v, r)                              # E4
-    a1, a2, a3 = matvec(mp, MINV, tau[0] - n1, tau[1] - n2, tau[2] - n3)  # E5
+    dx[3], dx[4], dx[5] = matvec(mp, MINV, tau[0] - n1, tau[1] - n2, tau[2] - n3)  # E5
+
+
+@kernel
+def disturb(psi, d, dx):
+    """Add the paper's disturbance to nu_dot in ``dx[3:6]``: it enters as delta = M R^T d (E10), and
+    ``M^-1 delta = R^T d`` needs no multiplication by M. The loop skips it where d is identically
+    zero (``0 * x`` is not folded away in IEEE arithmetic)."""
     w1, w2, w3 = rot_t(psi, d[0], d[1], d[2])                            # E10
-    dx[3], dx[4], dx[5] = a1 + w1, a2 + w2, a3 + w3
+    dx[3], dx[4], dx[5] = dx[3] + w1, dx[4] + w2, dx[5] + w3
 
 
 @kernel
@@ -168,6 +172,6 @@ def body_velocity(psi, deta):
                      deta[..., 2]), axis=-1)
 
 
-__all__ = ["rot", "rot_t", "skew", "matvec", "cd_apply", "accelerations", "apply_b", "apply_b_inv",
-           "computed_torque", "lumped_disturbance", "body_velocity", "pack_head", "M_", "MINV",
-           "B_ORDER", "N_HAT", "C_HAT", "D_HAT", "HEAD", "INPUT_MATRIX_ORDERS"]
+__all__ = ["rot", "rot_t", "skew", "matvec", "cd_apply", "accelerations", "disturb", "apply_b",
+           "apply_b_inv", "computed_torque", "lumped_disturbance", "body_velocity", "pack_head",
+           "M_", "MINV", "B_ORDER", "N_HAT", "C_HAT", "D_HAT", "HEAD", "INPUT_MATRIX_ORDERS"]

@@ -561,7 +561,7 @@ def _fast_kernel(p):
     from .sim import special
 
     special.controller(p)                          # the specialised module, compiled
-    loop = f"usvtrack_loop_{special.key(p.functions, special.structure(p.I, p.tableau, p.Q))}"
+    loop = f"usvtrack_loop_{special.key(p.functions, special.structure(p))}"
     name = loop.replace("usvtrack_loop_", "usvtrack_realtime_")
     fn = _fast_loaded.get(name)
     if fn is not None:

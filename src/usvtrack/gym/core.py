@@ -188,7 +188,7 @@ def _step_kernel(p):
     from ..sim import special
 
     special.stepper(p)
-    loop = f"usvtrack_loop_{special.key(p.functions, special.structure(p.I, p.tableau, p.Q))}"
+    loop = f"usvtrack_loop_{special.key(p.functions, special.structure(p))}"
     name = loop.replace("usvtrack_loop_", "usvtrack_fleet_")
     fn = _step_loaded.get(name)
     if fn is None:

@@ -41,7 +41,7 @@ from .._jit import (ADOT_T, ALLOC_T, EST_T, FORCES_T, HYDRO_T, LAW_T, MATRICES_T
                     ZDOT_T, compiled, entry, float64, int64, kernel, mat, vec)
 from ..actuators.ideal import allocate as ideal_allocate
 from ..metrics import accumulate
-from ..model import C_HAT, N_HAT, accelerations, lumped_disturbance
+from ..model import C_HAT, N_HAT, accelerations, disturb, lumped_disturbance
 
 OK, NON_FINITE, OUT_OF_BOUNDS = 0, 1, 2
 
@@ -244,12 +244,14 @@ def stage_rates(i, ts, S, P, W, KW, I, hydro, adot, forces, zdot, obs):
             tau[j] += eo[env_mod.TAU + j]
         n1, n2, n3 = hydro(xs[3] - eo[env_mod.NU_C], xs[4] - eo[env_mod.NU_C + 1],
                            xs[5] - eo[env_mod.NU_C + 2], mp)
-        accelerations(xs, tau, d, n1, n2, n3, mp, dxp)                          # E4, E5, E10
-        for j in range(3):
-            dxp[3 + j] += eo[env_mod.DNU_C + j]                                  # docs: N3
     else:
         n1, n2, n3 = hydro(xs[3], xs[4], xs[5], mp)
-        accelerations(xs, tau, d, n1, n2, n3, mp, dxp)                          # E4, E5, E10
+    accelerations(xs, tau, n1, n2, n3, mp, dxp)                                 # E4, E5
+    if I[I_DIST] != 0:
+        disturb(xs[2], d, dxp)                                                   # E10
+    if I[I_ENV] != 0:
+        for j in range(3):
+            dxp[3 + j] += eo[env_mod.DNU_C + j]                                  # docs: N3
     if I[I_SAMPLED] == 0:
         if nzc > 0:
             zdot(ts, xs, zs, ref, tauc, taua, cp, mp, dz)

@@ -97,13 +97,15 @@ STRUCTURAL = ("I_NZC", "I_NZO", "I_NXA", "I_NCMD", "I_NAUX", "I_THETA", "I_SAMPL
               "I_DIST")
 
 
-def structure(I, tableau, Q) -> tuple:
-    """What a specialised loop is compiled for besides its kernels: the structural entries of
-    ``I``, the Butcher tableau ``(AB, c)`` and the term counts of the reference and the
-    disturbance (:func:`signal_counts`)."""
-    AB, c = tableau
-    return (tuple((name, int(I[getattr(K, name)])) for name in STRUCTURAL),
-            tuple(map(float, AB.ravel())), AB.shape, tuple(map(float, c)), signal_counts(Q))
+def structure(p) -> tuple:
+    """What a specialised loop is compiled for besides its kernels, from prepared run ``p``: the
+    structural entries of ``I``, the Butcher tableau ``(AB, c)``, the term counts of the reference
+    and the disturbance (:func:`signal_counts`) and the sizes of the parameter vectors ``P`` and of
+    the metrics accumulator (:func:`_on_stack`)."""
+    AB, c = p.tableau
+    return (tuple((name, int(p.I[getattr(K, name)])) for name in STRUCTURAL),
+            tuple(map(float, AB.ravel())), AB.shape, tuple(map(float, c)), signal_counts(p.Q),
+            (tuple(a.shape[0] for a in p.P), int(p.scenario.metrics.accumulator().shape[0])))
 
 
 def signal_counts(Q) -> tuple:
@@ -193,27 +195,32 @@ def _shapes(struct) -> tuple[list, list, dict[int, int]]:
 
 def _on_stack(fn: ast.FunctionDef, struct) -> None:
     """Make the generated ``run`` work on stack copies (:func:`usvtrack._jit.stack_vector`) of its
-    work arrays and of the states of fixed size, copied in on entry and out on return, so the
-    caller sees exactly what the general loop leaves. LLVM then knows that they alias nothing and
-    keeps their values in registers. The returns of the main loop become one exit, so the copies
-    back (plain loops, nothing inlined) appear once."""
+    work arrays, of the states of fixed size, of the parameter vectors (the control instant writes
+    the model terms into ``mp``) and of the metrics accumulator, copied in on entry and out on
+    return, so the caller sees exactly what the general loop leaves. LLVM then knows that they
+    alias nothing and keeps their values in registers. The returns of the main loop become one
+    exit, so the copies back (plain loops, nothing inlined) appear once."""
     W, KW, S = _shapes(struct)
+    P, nacc = struct[5]
     vec = lambda n: f"_stack_vector({n})"                          # noqa: E731
     states = (vec(S[i]) if i in S else f"S_in[{i}]" for i in range(len(K.S_NAMES)))
-    pro = ["S_in, W_in, KW_in = S, W, KW",
+    pro = ["S_in, W_in, KW_in, P_in, acc_in = S, W, KW, P, acc",
            "W = (" + ", ".join(vec(shape[0]) for shape in W) + ",)",
            "KW = (" + ", ".join(f"_stack_matrix({a}, {b})" for a, b in KW) + ",)",
-           "S = (" + ", ".join(states) + ",)"]
+           "S = (" + ", ".join(states) + ",)",
+           "P = (" + ", ".join(vec(n) for n in P) + ",)",
+           f"acc = {vec(nacc)}"]
     shapes = ([("W", i, shape) for i, shape in enumerate(W)]
               + [("KW", i, shape) for i, shape in enumerate(KW)]
-              + [("S", i, (n,)) for i, n in sorted(S.items())])
+              + [("S", i, (n,)) for i, n in sorted(S.items())]
+              + [("P", i, (n,)) for i, n in enumerate(P)] + [("acc", None, (nacc,))])
 
     def copies(into_stack: bool) -> list[str]:
         out = []
         for t, i, shape in shapes:
             if 0 in shape:
                 continue
-            dst, src = f"{t}[{i}]", f"{t}_in[{i}]"
+            dst, src = (f"{t}[{i}]", f"{t}_in[{i}]") if i is not None else (t, f"{t}_in")
             if not into_stack:
                 dst, src = src, dst
             if len(shape) == 1:
@@ -419,7 +426,7 @@ def lanes(p):
     of a prepared run's group; only for runs :func:`usvtrack.sim.lanes.eligible` admits."""
     if not L.eligible(p.I):
         raise ValueError("lock-step lanes run the continuous loop without the environment only")
-    struct, shapes = structure(p.I, p.tableau, p.Q), _lane_shapes(p)
+    struct, shapes = structure(p), _lane_shapes(p)
     name = _lanes_name(p, struct, shapes)
     with _lock:
         mod = _loaded.get(name)
@@ -456,7 +463,7 @@ def _on_disk(module: str, function: str) -> bool:
 def single(p):
     """The specialised single-run loop of a prepared run: ``run(S, k0, ..., W, KW)`` (kernel.run
     without the components)."""
-    struct = structure(p.I, p.tableau, p.Q)
+    struct = structure(p)
     sizes = _shapes(struct)[2]
     for i, n in sizes.items():       # the loop copies exactly these sizes to and from the stack
         if p.S[i].shape != (n,):
@@ -472,14 +479,14 @@ def batched(p):
     without the components."""
     single(p)
     with _lock:
-        mod = _module(p.functions, structure(p.I, p.tableau, p.Q))
+        mod = _module(p.functions, structure(p))
     return compiled(mod.run_batch, _signature(B.BATCH_SIG), frozen=True)
 
 
 def controller(p):
     """The specialised :func:`kernel.control_step` of a prepared run (without the components)."""
     with _lock:
-        mod = _module(p.functions, structure(p.I, p.tableau, p.Q))
+        mod = _module(p.functions, structure(p))
     return compiled(mod.control_step, _signature(K.CONTROL_SIG), frozen=True)
 
 
@@ -487,7 +494,7 @@ def stepper(p):
     """The specialised :func:`batch.step_batch` of a prepared run's group (without the components)."""
     single(p)
     with _lock:
-        mod = _module(p.functions, structure(p.I, p.tableau, p.Q))
+        mod = _module(p.functions, structure(p))
     return compiled(mod.step_batch, _signature(B.STEP_SIG), frozen=True)
 
 
@@ -496,7 +503,7 @@ def lanes_cached(p) -> bool:
     machine (in this process or in the disk cache)."""
     if _jit.DISABLED or not L.eligible(p.I):
         return False
-    name = _lanes_name(p, structure(p.I, p.tableau, p.Q), _lane_shapes(p))
+    name = _lanes_name(p, structure(p), _lane_shapes(p))
     return name in _loaded or _on_disk(name, "run_lanes")
 
 
@@ -529,4 +536,4 @@ def use_specialised(loop: str | None, p, steps: int) -> bool:
         return False
     if loop in ("specialised", "lanes"):
         return True
-    return steps >= AUTO_STEPS or is_cached(p.functions, structure(p.I, p.tableau, p.Q))
+    return steps >= AUTO_STEPS or is_cached(p.functions, structure(p))
