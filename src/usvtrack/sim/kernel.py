@@ -162,8 +162,14 @@ def combine(x, K, AB, i, n, h, out):
     Zero coefficients are skipped (with the tableau a constant, as in a specialised loop, the terms
     vanish from the code). The sum starts at +0 and adding a zero product never changes a finite
     partial sum, so the result is bit-identical to the full sum; a non-finite stage derivative with
-    a zero coefficient still reaches the state through the final weights."""
+    a zero coefficient still reaches the state through the final weights. With n = 0 (an explicit
+    method's first stage) out = x: x + h * 0 is x but for the sign of a zero, and a specialised
+    loop then sees that stage 0 is taken at the state itself (what the control instant computed
+    there, such as the sine and cosine of the heading, is not computed again)."""
     for j in range(x.shape[0]):
+        if n == 0:
+            out[j] = x[j]
+            continue
         inc = 0.0
         for m in range(n):
             a = AB[i, m]

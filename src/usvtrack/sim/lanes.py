@@ -57,8 +57,12 @@ def eligible(I) -> bool:
 def combine_lanes(X, KX, AB, i, n, H, OUT, INC):
     """:func:`usvtrack.sim.kernel.combine` of every lane: ``OUT[:, l] = X[:, l] + H[l] * sum_m
     AB[i, m] KX[m, :, l]`` with the same operations in the same order per lane (``INC``: work
-    space of one row)."""
+    space of one row); with n = 0, ``OUT = X``, as there."""
     for j in range(X.shape[0]):
+        if n == 0:
+            for l in range(X.shape[1]):
+                OUT[j, l] = X[j, l]
+            continue
         for l in range(X.shape[1]):
             INC[l] = 0.0
         for m in range(n):
