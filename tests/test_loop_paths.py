@@ -193,6 +193,29 @@ def test_component_sources_are_read_once_per_function(monkeypatch):
     assert len(calls) == distinct
 
 
+def test_a_law_at_every_step_is_part_of_the_loop_structure():
+    """Only a loop whose law acts at every step (I_M = 1) gets it as a constant (its control
+    instant unconditional); a run with a control rate has its own loop, with m a run-time value,
+    and so do the sizes of its parameter vectors."""
+    import ast
+
+    from usvtrack.sim import special
+
+    base = {"reference": {"kind": "line"}, "controller": {"kind": "pd"}, "simulation": {"dt": 1e-3}}
+    ideal = prepare(load_scenario(base))
+    rated = prepare(load_scenario({**base, "controller": {"kind": "pd", "rate": 50.0}}))
+    assert int(ideal.I[K.I_M]) == 1 and int(rated.I[K.I_M]) == 20
+    s_ideal, s_rated = special.structure(ideal), special.structure(rated)
+    assert ("I_M", 1) in s_ideal[0] and not any(name == "I_M" for name, _ in s_rated[0])
+    assert special.key(ideal.functions, s_ideal) != special.key(rated.functions, s_rated)
+    assert s_ideal[5] == (tuple(a.shape[0] for a in ideal.P), ideal.scenario.metrics.accumulator().shape[0])
+    run = lambda struct: next(f for f in ast.parse(special.source(struct)).body      # noqa: E731
+                              if isinstance(f, ast.FunctionDef) and f.name == "run")
+    text_ideal, text_rated = ast.unparse(run(s_ideal)), ast.unparse(run(s_rated))
+    assert "I[I_M]" not in text_ideal and "I[I_M]" in text_rated
+    assert "P_in" in text_ideal and "acc_in" in text_ideal      # both held on the stack
+
+
 @pytest.mark.parametrize("method, stages", [("euler", 1), ("rk4", 4), ("heun", 2)])
 def test_the_specialised_run_unrolls_its_stages(method, stages):
     """The generated ``run`` calls :func:`kernel.stage` once per Runge–Kutta stage with a constant
