@@ -34,7 +34,7 @@ from numba import prange
 from .._jit import kernel
 from ..model import lumped_disturbance
 from .kernel import (I_DIST, I_ENV, I_NZC, I_NZO, I_SAMPLED, I_SENSORS, OK, accept, account,
-                     control_instant, disturbance_at, guard, reference_at, stage_rates)
+                     combine, control_instant, disturbance_at, guard, reference_at, stage_rates)
 
 #: Runs per block: two AVX2 registers of 4 doubles per value (a width of 4 was not measured
 #: against it; docs/architecture.md, "Lock-step lanes").
@@ -43,7 +43,8 @@ LANES = 8
 V_H, V_T, V_N, V_BOUND, V_ALIVE, V_LIMIT, V_CODE, V_STEP, V_BAD = range(9)
 V_SIZE = 9
 #: Written for each group of runs by :func:`usvtrack.sim.special.lanes_source`: the stack arrays
-#: ``(SL, PL, WL, KWL, ACCL, V, INC)`` and the column views of lane ``l``.
+#: ``(SL, PL, WL, KWL, ACCL, V, SIG)`` (``SIG``: the reference and the disturbance at each
+#: stage, ``(s, 9, LANES)`` and ``(s, 3, LANES)``) and the column views of lane ``l``.
 soa_arrays = lane_views = None
 
 
@@ -54,24 +55,17 @@ def eligible(I) -> bool:
 
 
 @kernel
-def combine_lanes(X, KX, AB, i, n, H, OUT, INC):
-    """:func:`usvtrack.sim.kernel.combine` of every lane: ``OUT[:, l] = X[:, l] + H[l] * sum_m
-    AB[i, m] KX[m, :, l]`` with the same operations in the same order per lane (``INC``: work
-    space of one row); with n = 0, ``OUT = X``, as there."""
-    for j in range(X.shape[0]):
-        if n == 0:
-            for l in range(X.shape[1]):
-                OUT[j, l] = X[j, l]
-            continue
-        for l in range(X.shape[1]):
-            INC[l] = 0.0
-        for m in range(n):
-            a = AB[i, m]
-            if a != 0.0:
-                for l in range(X.shape[1]):
-                    INC[l] += a * KX[m, j, l]
-        for l in range(X.shape[1]):
-            OUT[j, l] = X[j, l] + H[l] * INC[l]
+def lane_stage(i, k, h, S, P, W, KW, I, AB, c, hydro, adot, forces, zdot, obs):
+    """Runge–Kutta stage ``i`` of step ``k`` of one lane (its column views): the stage states
+    (:func:`usvtrack.sim.kernel.combine`) and :func:`usvtrack.sim.kernel.stage_rates`, as
+    :func:`usvtrack.sim.kernel.stage` computes them; the signals at the stage's time are already
+    in ``W``."""
+    Kp, Ka, Kz, Ko = KW
+    combine(S[0], Kp, AB, i, i, h, W[0])
+    combine(S[1], Ka, AB, i, i, h, W[1])
+    combine(S[2], Kz, AB, i, i, h, W[2])
+    combine(S[3], Ko, AB, i, i, h, W[3])
+    return stage_rates(i, 0.0 + (k + c[i]) * h, S, P, W, KW, I, hydro, adot, forces, zdot, obs)
 
 
 @kernel
@@ -90,7 +84,7 @@ def lane_block(r0, S, n_steps, h, AB, c, P, Q, I, max_state, ACC, status,
     shapes."""
     R = n_steps.shape[0]
     nl = min(LANES, R - r0)
-    SL, PL, WL, KWL, ACCL, V, INC = soa_arrays()
+    SL, PL, WL, KWL, ACCL, V, SIG = soa_arrays()
     ref, d, cache = WL[10], WL[11], WL[15]
     rp, dp = Q
     nzc, disturbed = I[I_NZC], I[I_DIST] != 0
@@ -114,9 +108,7 @@ def lane_block(r0, S, n_steps, h, AB, c, P, Q, I, max_state, ACC, status,
         cache[1, l] = np.nan
         for j in range(3):
             d[j, l] = 0.0
-    Kp, Ka, Kz, Ko = KWL
-    xp, xa, z, zo = SL[0], SL[1], SL[2], SL[3]
-    xs, xas, zs, os = WL[0], WL[1], WL[2], WL[3]
+    REFS, DS = SIG
     for k in range(kmax + 1):
         alive = 0
         for l in range(LANES):                 # the sample: signals (scalar)
@@ -130,43 +122,49 @@ def lane_block(r0, S, n_steps, h, AB, c, P, Q, I, max_state, ACC, status,
                     disturbance_at(t, dp[r], d[:, l], cache[:, l])
         if alive == 0:
             break
-        for l in range(LANES):                 # the control instant (vectorised)
+        for l in range(LANES):                 # control instant and stage 0 (vectorised)
             Sl, Pl, Wl, KWl = lane_views(l, SL, PL, WL, KWL)
             control_instant(k, V[V_T, l], V[V_H, l], Sl, Pl, Wl, KWl, I, AB, c, Wl[10])
-        for i in range(s):                     # Runge-Kutta stages
-            combine_lanes(xp, Kp, AB, i, i, V[V_H], xs, INC)
-            combine_lanes(xa, Ka, AB, i, i, V[V_H], xas, INC)
-            combine_lanes(z, Kz, AB, i, i, V[V_H], zs, INC)
-            combine_lanes(zo, Ko, AB, i, i, V[V_H], os, INC)
-            if disturbed or nzc > 0:
-                for l in range(LANES):         # signals at the stage (scalar)
+            V[V_LIMIT, l] = lane_stage(0, k, V[V_H, l], Sl, Pl, Wl, KWl, I, AB, c,
+                                       hydro, adot, forces, zdot, obs)
+        for l in range(LANES):                 # sample bookkeeping at t_k: Θ, metrics (scalar)
+            if V[V_ALIVE, l] != 0.0:
+                Sl, Pl, Wl, KWl = lane_views(l, SL, PL, WL, KWL)
+                last = k == V[V_N, l]
+                sample(V[V_T, l], V[V_H, l], last, V[V_LIMIT, l], Sl, Pl, Wl, I, ACCL[:, l])
+                if last:
+                    V[V_ALIVE, l] = 0.0
+                    V[V_STEP, l] = k
+        if disturbed or nzc > 0:               # signals at the other stages (scalar)
+            for i in range(1, s):
+                for l in range(LANES):
                     if V[V_ALIVE, l] != 0.0:
                         ts = 0.0 + (k + c[i]) * V[V_H, l]
                         r = r0 + min(l, nl - 1)
                         if disturbed:
                             disturbance_at(ts, dp[r], d[:, l], cache[:, l])
+                            for j in range(3):
+                                DS[i, j, l] = d[j, l]
                         if nzc > 0:
                             reference_at(ts, rp[r], ref[:, l], cache[:, l])
-            for l in range(LANES):             # plant, actuator, controller, observer rates
-                Sl, Pl, Wl, KWl = lane_views(l, SL, PL, WL, KWL)
-                V[V_LIMIT, l] = stage_rates(i, 0.0 + (k + c[i]) * V[V_H, l], Sl, Pl, Wl, KWl, I,
-                                            hydro, adot, forces, zdot, obs)   # stage 0's is used
-            if i > 0:
-                continue
-            for l in range(LANES):             # sample bookkeeping at t_k: Θ, metrics (scalar)
-                if V[V_ALIVE, l] != 0.0:
-                    Sl, Pl, Wl, KWl = lane_views(l, SL, PL, WL, KWL)
-                    last = k == V[V_N, l]
-                    sample(V[V_T, l], V[V_H, l], last, V[V_LIMIT, l], Sl, Pl, Wl, I, ACCL[:, l])
-                    if last:
-                        V[V_ALIVE, l] = 0.0
-                        V[V_STEP, l] = k
-        # the step, guarded; only living lanes commit
-        combine_lanes(xp, Kp, AB, s, s, V[V_H], xs, INC)
-        combine_lanes(xa, Ka, AB, s, s, V[V_H], xas, INC)
-        combine_lanes(z, Kz, AB, s, s, V[V_H], zs, INC)
-        combine_lanes(zo, Ko, AB, s, s, V[V_H], os, INC)
-        for l in range(LANES):
+                            for j in range(9):
+                                REFS[i, j, l] = ref[j, l]
+        for l in range(LANES):                 # the other stages and the step (vectorised)
+            Sl, Pl, Wl, KWl = lane_views(l, SL, PL, WL, KWL)
+            hl = V[V_H, l]
+            for i in range(1, s):
+                if disturbed:
+                    for j in range(3):
+                        Wl[11][j] = DS[i, j, l]
+                if nzc > 0:
+                    for j in range(9):
+                        Wl[10][j] = REFS[i, j, l]
+                lane_stage(i, k, hl, Sl, Pl, Wl, KWl, I, AB, c, hydro, adot, forces, zdot, obs)
+            combine(Sl[0], KWl[0], AB, s, s, hl, Wl[0])
+            combine(Sl[1], KWl[1], AB, s, s, hl, Wl[1])
+            combine(Sl[2], KWl[2], AB, s, s, hl, Wl[2])
+            combine(Sl[3], KWl[3], AB, s, s, hl, Wl[3])
+        for l in range(LANES):                 # the step, guarded; only living lanes commit
             if V[V_ALIVE, l] != 0.0:
                 Sl, Pl, Wl, KWl = lane_views(l, SL, PL, WL, KWL)
                 code, bad = guard(Sl, Wl, I, V[V_BOUND, l])

@@ -351,15 +351,19 @@ def lanes_source(struct, shapes) -> str:
     mat = lambda rows: f"_stack_matrix({rows}, {n})"                        # noqa: E731
     tup = lambda items: "(" + "".join(f"{x}, " for x in items) + ")"       # noqa: E731
     lines, bodies = _header(struct), []
+    def edit(name, fn):
+        if name == "lane_block":
+            _Unroll(len(struct[3])).visit(fn)
+
     for module, names, tag in ((K, ("control_instant", "stage_rates"), "_K"),
-                               (L, ("lane_block", "run_lanes"), "_L")):
-        more, text = _stripped(module, names, constants, tag)
+                               (L, ("lane_stage", "lane_block", "run_lanes"), "_L")):
+        more, text = _stripped(module, names, constants, tag, edit)
         lines += [x for x in more if not x.startswith(("stage_rates ", "control_instant ", "soa_arrays ",
                                                        "lane_views "))]
         bodies += text
     arrays = [tup(mat(k) for k in S), tup(mat(k) for k in P), tup(mat(k) for k in W),
               tup(f"_stack_tensor({a}, {b}, {n})" for a, b in KW), mat(nacc), mat(L.V_SIZE),
-              f"_stack_vector({n})"]
+              tup(f"_stack_tensor({len(struct[3])}, {rows}, {n})" for rows in (9, 3))]
     views = [tup(f"SL[{j}][:, l]" for j in range(len(S))), tup(f"PL[{j}][:, l]" for j in range(len(P))),
              tup(f"WL[{j}][:, l]" for j in range(len(W))), tup(f"KWL[{j}][:, :, l]" for j in range(len(KW)))]
     bodies += ["def soa_arrays():\n    return (" + ", ".join(arrays) + ")",
@@ -438,7 +442,7 @@ def lanes(p):
             mod = import_generated(name, lanes_source(struct, shapes))
             for comp, fn in zip(COMPONENTS, p.functions):
                 setattr(mod, comp, kernel(python(fn)))
-            for fn in ("control_instant", "stage_rates", "soa_arrays"):
+            for fn in ("control_instant", "stage_rates", "lane_stage", "soa_arrays"):
                 setattr(mod, fn, kernel(getattr(mod, fn)))
             mod.lane_views = kernel(mod.lane_views)
             mod.reference_at = entry(mod.reference_at)
