@@ -91,57 +91,60 @@ class MetricsSpec(Component):
 
 
 @kernel
-def accumulate(acc, mpar, t, h, e1, e2, e3, tau, applied, obs_err, tau_c, x, saturated):
+def _put(acc, i, cond, value):
+    """acc[i] = value if cond (else unchanged), without a branch."""
+    acc[i] = value if cond else acc[i]
+
+
+@kernel
+def accumulate(acc, mpar, t, h, e1, e2, e3, tau, applied, obs_err, tau_c, x, saturated, live):
     """Update ``acc`` with the sample at time ``t``; ``applied``: tau is held over [t, t + h);
     ``obs_err < 0`` means no observer; ``tau_c`` the commanded tau, ``x`` the true state,
-    ``saturated``: an actuator or the allocation is at a limit."""
-    after = mpar[0]
+    ``saturated``: an actuator or the allocation is at a limit; ``live``: the sample counts (a
+    lock-step lane that has stopped passes False).
+
+    Every entry is updated without a branch: its new value is computed and kept where the
+    condition holds (:func:`_put`). The values are those of the conditional updates; a loop over
+    lock-step lanes vectorises."""
     ne = int(mpar[1])
-    no = int(mpar[2])
-    acc[T_LAST] = t
-    acc[FINAL_E], acc[FINAL_E + 1], acc[FINAL_E + 2] = e1, e2, e3
+    late = live & (t >= mpar[0])
+    applied = live & applied
+    _put(acc, T_LAST, live, t)
+    _put(acc, FINAL_E, live, e1)
+    _put(acc, FINAL_E + 1, live, e2)
+    _put(acc, FINAL_E + 2, live, e3)
     emax = max(abs(e1), abs(e2), abs(e3))
-    for j in range(ne):
-        if emax >= mpar[3 + j]:
-            acc[SETTLE + j] = t
-    if obs_err >= 0.0:
-        for j in range(no):
-            if obs_err >= mpar[3 + ne + j]:
-                acc[SETTLE + ne + j] = t
-    late = t >= after
-    if late:
-        acc[N_AFTER] += 1.0
-        acc[SUM_E2] += e1 * e1
-        acc[SUM_E2 + 1] += e2 * e2
-        acc[SUM_E2 + 2] += e3 * e3
-        acc[MAX_E] = max(acc[MAX_E], abs(e1))
-        acc[MAX_E + 1] = max(acc[MAX_E + 1], abs(e2))
-        acc[MAX_E + 2] = max(acc[MAX_E + 2], abs(e3))
-        if obs_err >= 0.0:
-            acc[OBS_MAX_AFTER] = max(acc[OBS_MAX_AFTER], obs_err)
-    if applied:
-        acc[EFFORT] += (tau[0] * tau[0] + tau[1] * tau[1] + tau[2] * tau[2]) * h
-        for i in range(3):
-            a = abs(tau[i])
-            acc[PEAK_TAU + i] = max(acc[PEAK_TAU + i], a)
-            if late:
-                acc[PEAK_TAU_AFTER + i] = max(acc[PEAK_TAU_AFTER + i], a)
-            if acc[HAVE_PREV] != 0.0:
-                acc[TV + i] += abs(tau[i] - acc[TAU_PREV + i])
-            acc[TAU_PREV + i] = tau[i]
-            acc[PEAK_TAU_C + i] = max(acc[PEAK_TAU_C + i], abs(tau_c[i]))
-        acc[HAVE_PREV] = 1.0
-        acc[ENERGY] += abs(tau[0] * x[3] + tau[1] * x[4] + tau[2] * x[5]) * h
-        a1, a2, a3 = abs(e1) * h, abs(e2) * h, abs(e3) * h
-        acc[IAE] += a1
-        acc[IAE + 1] += a2
-        acc[IAE + 2] += a3
-        acc[ITAE] += t * a1
-        acc[ITAE + 1] += t * a2
-        acc[ITAE + 2] += t * a3
-        acc[APPLIED_TIME] += h
-        if saturated:
-            acc[SAT_TIME] += h
+    for j in range(acc.shape[0] - SETTLE):     # settling, then observer thresholds
+        above = (emax >= mpar[3 + j]) if j < ne else (obs_err >= 0.0) & (obs_err >= mpar[3 + j])
+        _put(acc, SETTLE + j, live & above, t)
+    _put(acc, N_AFTER, late, acc[N_AFTER] + 1.0)
+    _put(acc, SUM_E2, late, acc[SUM_E2] + e1 * e1)
+    _put(acc, SUM_E2 + 1, late, acc[SUM_E2 + 1] + e2 * e2)
+    _put(acc, SUM_E2 + 2, late, acc[SUM_E2 + 2] + e3 * e3)
+    _put(acc, MAX_E, late, max(acc[MAX_E], abs(e1)))
+    _put(acc, MAX_E + 1, late, max(acc[MAX_E + 1], abs(e2)))
+    _put(acc, MAX_E + 2, late, max(acc[MAX_E + 2], abs(e3)))
+    _put(acc, OBS_MAX_AFTER, late & (obs_err >= 0.0), max(acc[OBS_MAX_AFTER], obs_err))
+    _put(acc, EFFORT, applied, acc[EFFORT] + (tau[0] * tau[0] + tau[1] * tau[1] + tau[2] * tau[2]) * h)
+    had_prev = acc[HAVE_PREV] != 0.0
+    for i in range(3):
+        a = abs(tau[i])
+        _put(acc, PEAK_TAU + i, applied, max(acc[PEAK_TAU + i], a))
+        _put(acc, PEAK_TAU_AFTER + i, applied & late, max(acc[PEAK_TAU_AFTER + i], a))
+        _put(acc, TV + i, applied & had_prev, acc[TV + i] + abs(tau[i] - acc[TAU_PREV + i]))
+        _put(acc, TAU_PREV + i, applied, tau[i])
+        _put(acc, PEAK_TAU_C + i, applied, max(acc[PEAK_TAU_C + i], abs(tau_c[i])))
+    _put(acc, HAVE_PREV, applied, 1.0)
+    _put(acc, ENERGY, applied, acc[ENERGY] + abs(tau[0] * x[3] + tau[1] * x[4] + tau[2] * x[5]) * h)
+    a1, a2, a3 = abs(e1) * h, abs(e2) * h, abs(e3) * h
+    _put(acc, IAE, applied, acc[IAE] + a1)
+    _put(acc, IAE + 1, applied, acc[IAE + 1] + a2)
+    _put(acc, IAE + 2, applied, acc[IAE + 2] + a3)
+    _put(acc, ITAE, applied, acc[ITAE] + t * a1)
+    _put(acc, ITAE + 1, applied, acc[ITAE + 1] + t * a2)
+    _put(acc, ITAE + 2, applied, acc[ITAE + 2] + t * a3)
+    _put(acc, APPLIED_TIME, applied, acc[APPLIED_TIME] + h)
+    _put(acc, SAT_TIME, applied & saturated, acc[SAT_TIME] + h)
 
 
 def _settling(last_violation: float, t_last: float, h: float, valid: bool):

@@ -179,15 +179,23 @@ def combine(x, K, AB, i, n, h, out):
 
 
 @kernel
-def check(x, bound):
-    """(status, index) of the first non-finite or out-of-bounds entry of ``x``; (OK, -1) if none.
-
-    The common case (all entries fine) is one branch-free pass; only a failing state is searched."""
+def within(x, bound):
+    """Whether every entry of ``x`` is finite and within ``bound`` in magnitude (one branch-free
+    pass)."""
     fine = True
     for j in range(x.shape[0]):
         a = abs(x[j])
         fine &= (a <= bound) & (a < math.inf)     # False for NaN, ±inf and out of bounds
-    if fine:
+    return fine
+
+
+@kernel
+def check(x, bound):
+    """(status, index) of the first non-finite or out-of-bounds entry of ``x``; (OK, -1) if none.
+
+    The common case (all entries fine, :func:`within`) is one branch-free pass; only a failing
+    state is searched."""
+    if within(x, bound):
         return OK, -1
     for j in range(x.shape[0]):
         if not math.isfinite(x[j]):
@@ -294,9 +302,10 @@ def stage(i, k, t0, h, S, P, Q, W, KW, I, AB, c, hydro, adot, forces, zdot, obs)
 
 
 @kernel
-def account(t, h, last, at_limit, S, P, W, I, acc):
+def account(t, h, last, at_limit, S, P, W, I, acc, live):
     """Accumulate the metrics of the sample at ``t`` (stage 0 of its step; Θ already in ``W``);
-    ``last``: the final sample, whose tau is not applied."""
+    ``last``: the final sample, whose tau is not applied; ``live``: the sample counts (without a
+    branch: :func:`usvtrack.metrics.accumulate`)."""
     xp, tauc, flags = S[0], S[6], S[9]
     mpar = P[7]
     tau, ref, theta, theta_hat = W[8], W[10], W[12], W[13]
@@ -304,9 +313,9 @@ def account(t, h, last, at_limit, S, P, W, I, acc):
     if I[I_NZO] > 0:
         obs_err = max(abs(theta[0] - theta_hat[0]), abs(theta[1] - theta_hat[1]),
                       abs(theta[2] - theta_hat[2]))
-    sat = flags[0] != 0.0 or at_limit != 0.0
+    sat = (flags[0] != 0.0) | (at_limit != 0.0)
     accumulate(acc, mpar, t, h, xp[0] - ref[0], xp[1] - ref[1], xp[2] - ref[2], tau,
-               not last, obs_err, tauc, xp, sat)
+               not last, obs_err, tauc, xp, sat, live)
 
 
 @kernel
@@ -503,7 +512,7 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
         if nzo > 0 or logging:
             lumped_disturbance(xp, dxp, taua, mp, theta)                    # E25
         if not relog:
-            account(t, h, last, at_limit, S, P, W, I, acc)
+            account(t, h, last, at_limit, S, P, W, I, acc, True)
         if logging:
             log[row, 0] = t
             j = put(log, row, 1, xp)

@@ -33,15 +33,15 @@ from numba import prange
 
 from .._jit import kernel
 from ..model import lumped_disturbance
-from .kernel import (I_DIST, I_ENV, I_NZC, I_NZO, I_SAMPLED, I_SENSORS, OK, accept, account,
-                     combine, control_instant, disturbance_at, guard, reference_at, stage_rates)
+from .kernel import (I_DIST, I_ENV, I_NZC, I_NZO, I_SAMPLED, I_SENSORS, OK, account, combine,
+                     control_instant, disturbance_at, guard, reference_at, stage_rates, within)
 
 #: Runs per block: two AVX2 registers of 4 doubles per value (a width of 4 was not measured
 #: against it; docs/architecture.md, "Lock-step lanes").
 LANES = 8
 #: Rows of the per-lane scalars (``V`` of :func:`lane_block`).
-V_H, V_T, V_N, V_BOUND, V_ALIVE, V_LIMIT, V_CODE, V_STEP, V_BAD = range(9)
-V_SIZE = 9
+V_H, V_T, V_N, V_BOUND, V_ALIVE, V_LIMIT, V_CODE, V_STEP, V_BAD, V_FINE = range(10)
+V_SIZE = 10
 #: Written for each group of runs by :func:`usvtrack.sim.special.lanes_source`: the stack arrays
 #: ``(SL, PL, WL, KWL, ACCL, V, SIG)`` (``SIG``: the reference and the disturbance at each
 #: stage, ``(s, 9, LANES)`` and ``(s, 3, LANES)``) and the column views of lane ``l``.
@@ -69,12 +69,21 @@ def lane_stage(i, k, h, S, P, W, KW, I, AB, c, hydro, adot, forces, zdot, obs):
 
 
 @kernel
-def sample(t, h, last, at_limit, S, P, W, I, acc):
+def commit(S, W, ok):
+    """The new continuous state in ``W`` becomes the state where ``ok`` (else it stays), without
+    a branch: :func:`usvtrack.sim.kernel.accept` of the continuous loop."""
+    for x, new in ((S[0], W[0]), (S[1], W[1]), (S[2], W[2]), (S[3], W[3])):
+        for j in range(x.shape[0]):
+            x[j] = new[j] if ok else x[j]
+
+
+@kernel
+def sample(t, h, last, at_limit, S, P, W, I, acc, live):
     """Θ (E25, with an observer) and the metrics of the sample at ``t``, as the single-run loop
-    computes them without a log."""
+    computes them without a log (``live``: the lane has not stopped)."""
     if I[I_NZO] > 0:
         lumped_disturbance(S[0], W[4], S[7], P[0], W[12])
-    account(t, h, last, at_limit, S, P, W, I, acc)
+    account(t, h, last, at_limit, S, P, W, I, acc, live)
 
 
 def lane_block(r0, S, n_steps, h, AB, c, P, Q, I, max_state, ACC, status,
@@ -127,14 +136,14 @@ def lane_block(r0, S, n_steps, h, AB, c, P, Q, I, max_state, ACC, status,
             control_instant(k, V[V_T, l], V[V_H, l], Sl, Pl, Wl, KWl, I, AB, c, Wl[10])
             V[V_LIMIT, l] = lane_stage(0, k, V[V_H, l], Sl, Pl, Wl, KWl, I, AB, c,
                                        hydro, adot, forces, zdot, obs)
-        for l in range(LANES):                 # sample bookkeeping at t_k: Θ, metrics (scalar)
-            if V[V_ALIVE, l] != 0.0:
-                Sl, Pl, Wl, KWl = lane_views(l, SL, PL, WL, KWL)
-                last = k == V[V_N, l]
-                sample(V[V_T, l], V[V_H, l], last, V[V_LIMIT, l], Sl, Pl, Wl, I, ACCL[:, l])
-                if last:
-                    V[V_ALIVE, l] = 0.0
-                    V[V_STEP, l] = k
+        for l in range(LANES):                 # sample bookkeeping at t_k: Θ, metrics (vectorised)
+            Sl, Pl, Wl, KWl = lane_views(l, SL, PL, WL, KWL)
+            live = V[V_ALIVE, l] != 0.0
+            last = k == V[V_N, l]
+            sample(V[V_T, l], V[V_H, l], last, V[V_LIMIT, l], Sl, Pl, Wl, I, ACCL[:, l], live)
+            stop = live & last
+            V[V_ALIVE, l] = 0.0 if stop else V[V_ALIVE, l]
+            V[V_STEP, l] = k if stop else V[V_STEP, l]
         if disturbed or nzc > 0:               # signals at the other stages (scalar)
             for i in range(1, s):
                 for l in range(LANES):
@@ -164,15 +173,16 @@ def lane_block(r0, S, n_steps, h, AB, c, P, Q, I, max_state, ACC, status,
             combine(Sl[1], KWl[1], AB, s, s, hl, Wl[1])
             combine(Sl[2], KWl[2], AB, s, s, hl, Wl[2])
             combine(Sl[3], KWl[3], AB, s, s, hl, Wl[3])
-        for l in range(LANES):                 # the step, guarded; only living lanes commit
-            if V[V_ALIVE, l] != 0.0:
+            b = V[V_BOUND, l]                  # guarded: a living lane whose state is fine commits
+            fine = within(Wl[0], b) & within(Wl[1], b) & within(Wl[2], b) & within(Wl[3], b)
+            V[V_FINE, l] = 1.0 if fine else 0.0
+            commit(Sl, Wl, fine & (V[V_ALIVE, l] != 0.0))
+        for l in range(LANES):                 # a living lane whose state is not fine stops
+            if V[V_ALIVE, l] != 0.0 and V[V_FINE, l] == 0.0:
                 Sl, Pl, Wl, KWl = lane_views(l, SL, PL, WL, KWL)
                 code, bad = guard(Sl, Wl, I, V[V_BOUND, l])
-                if code == OK:
-                    accept(Sl, Wl, I)
-                else:
-                    V[V_ALIVE, l] = 0.0
-                    V[V_CODE, l], V[V_STEP, l], V[V_BAD, l] = code, k, bad
+                V[V_ALIVE, l] = 0.0
+                V[V_CODE, l], V[V_STEP, l], V[V_BAD, l] = code, k, bad
     for l in range(nl):
         for q in range(ACC.shape[1]):
             ACC[r0 + l, q] = ACCL[q, l]
