@@ -92,7 +92,15 @@ class MetricsSpec(Component):
 
 @kernel
 def _put(acc, i, cond, value):
-    """acc[i] = value if cond (else unchanged), without a branch."""
+    """acc[i] = value if cond (else unchanged)."""
+    if cond:
+        acc[i] = value
+
+
+@kernel
+def put_select(acc, i, cond, value):
+    """:func:`_put` without a branch: the form the lock-step lanes bind (a loop over lanes whose
+    updates are selects vectorises; a scalar loop runs faster with the branch)."""
     acc[i] = value if cond else acc[i]
 
 
