@@ -34,7 +34,7 @@ from numba import prange
 from .._jit import kernel
 from ..model import lumped_disturbance
 from .kernel import (I_DIST, I_ENV, I_NZC, I_NZO, I_SAMPLED, I_SENSORS, OK, account, combine,
-                     control_instant, disturbance_at, guard, reference_at, stage_rates, within)
+                     control_instant, guard, stage_rates, within)
 
 #: Runs per block: two AVX2 registers of 4 doubles per value (a width of 4 was not measured
 #: against it; docs/architecture.md, "Lock-step lanes").
@@ -43,9 +43,9 @@ LANES = 8
 V_H, V_T, V_N, V_BOUND, V_ALIVE, V_LIMIT, V_CODE, V_STEP, V_BAD, V_FINE = range(10)
 V_SIZE = 10
 #: Written for each group of runs by :func:`usvtrack.sim.special.lanes_source`: the stack arrays
-#: ``(SL, PL, WL, KWL, ACCL, V, SIG)`` (``SIG``: the reference and the disturbance at each
-#: stage, ``(s, 9, LANES)`` and ``(s, 3, LANES)``) and the column views of lane ``l``.
-soa_arrays = lane_views = None
+#: ``(SL, PL, QL, WL, KWL, ACCL, V)`` and the column views of lane ``l``; the signals' evaluations
+#: without a cache (``reference_of``, ``disturbance_of``), with the group's term counts constant.
+soa_arrays = lane_views = reference_of = disturbance_of = None
 
 
 def eligible(I) -> bool:
@@ -55,17 +55,25 @@ def eligible(I) -> bool:
 
 
 @kernel
-def lane_stage(i, k, h, S, P, W, KW, I, AB, c, hydro, adot, forces, zdot, obs):
-    """Runge–Kutta stage ``i`` of step ``k`` of one lane (its column views): the stage states
-    (:func:`usvtrack.sim.kernel.combine`) and :func:`usvtrack.sim.kernel.stage_rates`, as
-    :func:`usvtrack.sim.kernel.stage` computes them; the signals at the stage's time are already
-    in ``W``."""
+def lane_stage(i, k, h, S, P, Q, W, KW, I, AB, c, hydro, adot, forces, zdot, obs):
+    """Runge–Kutta stage ``i`` of step ``k`` of one lane (its column views), as
+    :func:`usvtrack.sim.kernel.stage` computes it: the stage states
+    (:func:`usvtrack.sim.kernel.combine`), the signals at the stage's time and
+    :func:`usvtrack.sim.kernel.stage_rates`. The signals are evaluated without the single run's
+    cache of the last time (the same values: an evaluation depends on the time alone), and not
+    at a node ``c[i] = 0``, the sample's time, where they are in ``W`` already."""
     Kp, Ka, Kz, Ko = KW
     combine(S[0], Kp, AB, i, i, h, W[0])
     combine(S[1], Ka, AB, i, i, h, W[1])
     combine(S[2], Kz, AB, i, i, h, W[2])
     combine(S[3], Ko, AB, i, i, h, W[3])
-    return stage_rates(i, 0.0 + (k + c[i]) * h, S, P, W, KW, I, hydro, adot, forces, zdot, obs)
+    ts = 0.0 + (k + c[i]) * h
+    if c[i] != 0.0:
+        if I[I_DIST] != 0:
+            disturbance_of(ts, Q[1], W[11])
+        if I[I_NZC] > 0:
+            reference_of(ts, Q[0], W[10])
+    return stage_rates(i, ts, S, P, W, KW, I, hydro, adot, forces, zdot, obs)
 
 
 @kernel
@@ -93,10 +101,8 @@ def lane_block(r0, S, n_steps, h, AB, c, P, Q, I, max_state, ACC, status,
     shapes."""
     R = n_steps.shape[0]
     nl = min(LANES, R - r0)
-    SL, PL, WL, KWL, ACCL, V, SIG = soa_arrays()
-    ref, d, cache = WL[10], WL[11], WL[15]
-    rp, dp = Q
-    nzc, disturbed = I[I_NZC], I[I_DIST] != 0
+    SL, PL, QL, WL, KWL, ACCL, V = soa_arrays()
+    disturbed = I[I_DIST] != 0
     s = c.shape[0]
     kmax = 0
     for l in range(LANES):
@@ -107,68 +113,47 @@ def lane_block(r0, S, n_steps, h, AB, c, P, Q, I, max_state, ACC, status,
         for j in range(len(P)):
             for q in range(P[j].shape[1]):
                 PL[j][q, l] = P[j][r, q]
+        for j in range(len(Q)):
+            for a in range(Q[j].shape[1]):
+                for q in range(QL[j].shape[1]):   # the terms its counts give
+                    QL[j][a, q, l] = Q[j][r, a, q]
         for q in range(ACC.shape[1]):
             ACCL[q, l] = ACC[r, q]
         V[V_H, l], V[V_N, l], V[V_BOUND, l] = h[r], n_steps[r], max_state[r]
         V[V_ALIVE, l], V[V_LIMIT, l] = 1.0, 0.0
         V[V_CODE, l], V[V_STEP, l], V[V_BAD, l] = OK, 0.0, 0.0
         kmax = max(kmax, n_steps[r])
-        cache[0, l] = np.nan
-        cache[1, l] = np.nan
         for j in range(3):
-            d[j, l] = 0.0
-    REFS, DS = SIG
+            WL[11][j, l] = 0.0                 # d stays +0 without a disturbance
     for k in range(kmax + 1):
         alive = 0
-        for l in range(LANES):                 # the sample: signals (scalar)
-            if V[V_ALIVE, l] != 0.0:
-                alive += 1
-                t = 0.0 + k * V[V_H, l]
-                V[V_T, l] = t
-                r = r0 + min(l, nl - 1)
-                reference_at(t, rp[r], ref[:, l], cache[:, l])
-                if disturbed:
-                    disturbance_at(t, dp[r], d[:, l], cache[:, l])
+        for l in range(LANES):
+            alive += V[V_ALIVE, l] != 0.0
         if alive == 0:
             break
-        for l in range(LANES):                 # control instant and stage 0 (vectorised)
-            Sl, Pl, Wl, KWl = lane_views(l, SL, PL, WL, KWL)
-            control_instant(k, V[V_T, l], V[V_H, l], Sl, Pl, Wl, KWl, I, AB, c, Wl[10])
-            V[V_LIMIT, l] = lane_stage(0, k, V[V_H, l], Sl, Pl, Wl, KWl, I, AB, c,
+        for l in range(LANES):                 # signals, control instant and stage 0 at t_k
+            Sl, Pl, Ql, Wl, KWl = lane_views(l, SL, PL, QL, WL, KWL)
+            t = 0.0 + k * V[V_H, l]
+            V[V_T, l] = t
+            reference_of(t, Ql[0], Wl[10])
+            if disturbed:
+                disturbance_of(t, Ql[1], Wl[11])
+            control_instant(k, t, V[V_H, l], Sl, Pl, Wl, KWl, I, AB, c, Wl[10])
+            V[V_LIMIT, l] = lane_stage(0, k, V[V_H, l], Sl, Pl, Ql, Wl, KWl, I, AB, c,
                                        hydro, adot, forces, zdot, obs)
-        for l in range(LANES):                 # sample bookkeeping at t_k: Θ, metrics (vectorised)
-            Sl, Pl, Wl, KWl = lane_views(l, SL, PL, WL, KWL)
+        for l in range(LANES):                 # sample bookkeeping at t_k: Θ, metrics
+            Sl, Pl, Ql, Wl, KWl = lane_views(l, SL, PL, QL, WL, KWL)
             live = V[V_ALIVE, l] != 0.0
             last = k == V[V_N, l]
             sample(V[V_T, l], V[V_H, l], last, V[V_LIMIT, l], Sl, Pl, Wl, I, ACCL[:, l], live)
             stop = live & last
             V[V_ALIVE, l] = 0.0 if stop else V[V_ALIVE, l]
             V[V_STEP, l] = k if stop else V[V_STEP, l]
-        if disturbed or nzc > 0:               # signals at the other stages (scalar)
-            for i in range(1, s):
-                for l in range(LANES):
-                    if V[V_ALIVE, l] != 0.0:
-                        ts = 0.0 + (k + c[i]) * V[V_H, l]
-                        r = r0 + min(l, nl - 1)
-                        if disturbed:
-                            disturbance_at(ts, dp[r], d[:, l], cache[:, l])
-                            for j in range(3):
-                                DS[i, j, l] = d[j, l]
-                        if nzc > 0:
-                            reference_at(ts, rp[r], ref[:, l], cache[:, l])
-                            for j in range(9):
-                                REFS[i, j, l] = ref[j, l]
-        for l in range(LANES):                 # the other stages and the step (vectorised)
-            Sl, Pl, Wl, KWl = lane_views(l, SL, PL, WL, KWL)
+        for l in range(LANES):                 # the other stages and the step
+            Sl, Pl, Ql, Wl, KWl = lane_views(l, SL, PL, QL, WL, KWL)
             hl = V[V_H, l]
             for i in range(1, s):
-                if disturbed:
-                    for j in range(3):
-                        Wl[11][j] = DS[i, j, l]
-                if nzc > 0:
-                    for j in range(9):
-                        Wl[10][j] = REFS[i, j, l]
-                lane_stage(i, k, hl, Sl, Pl, Wl, KWl, I, AB, c, hydro, adot, forces, zdot, obs)
+                lane_stage(i, k, hl, Sl, Pl, Ql, Wl, KWl, I, AB, c, hydro, adot, forces, zdot, obs)
             combine(Sl[0], KWl[0], AB, s, s, hl, Wl[0])
             combine(Sl[1], KWl[1], AB, s, s, hl, Wl[1])
             combine(Sl[2], KWl[2], AB, s, s, hl, Wl[2])
@@ -179,7 +164,7 @@ def lane_block(r0, S, n_steps, h, AB, c, P, Q, I, max_state, ACC, status,
             commit(Sl, Wl, fine & (V[V_ALIVE, l] != 0.0))
         for l in range(LANES):                 # a living lane whose state is not fine stops
             if V[V_ALIVE, l] != 0.0 and V[V_FINE, l] == 0.0:
-                Sl, Pl, Wl, KWl = lane_views(l, SL, PL, WL, KWL)
+                Sl, Pl, Ql, Wl, KWl = lane_views(l, SL, PL, QL, WL, KWL)
                 code, bad = guard(Sl, Wl, I, V[V_BOUND, l])
                 V[V_ALIVE, l] = 0.0
                 V[V_CODE, l], V[V_STEP, l], V[V_BAD, l] = code, k, bad

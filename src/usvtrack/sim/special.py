@@ -118,27 +118,30 @@ def signal_counts(Q) -> tuple:
     return tuple(signals.counts(q) for q in Q)
 
 
-def _signals_source(counts) -> str:
+def _signals_source(counts, cached: bool = True) -> str:
     """``reference_at`` and ``disturbance_at`` of :mod:`usvtrack.sim.kernel` with the signals'
     term counts constant (:func:`usvtrack.signals.counted`): the same operations without the loops
-    over absent terms (a tangent heading keeps the general evaluation)."""
+    over absent terms (a tangent heading keeps the general evaluation). ``cached=False``: the
+    lock-step lanes' ``reference_of`` and ``disturbance_of``, the same without the cache of the
+    last time (an evaluation depends on the time alone, so the values are the same)."""
     def evaluation(packed, axis, order, tangent, n_cos, n_step, n_ramp):
         if tangent and axis == 2:
             return f"_signals.evaluate(t, {packed}, 2, {order})"
         return f"_signals.counted(t, {packed}, {axis}, {order}, {n_cos}, {n_step}, {n_ramp})"
 
     ref, dist = counts
-    out = ['def reference_at(t, rp, ref, cache):',
-           '    """kernel.reference_at, the term counts constant."""',
-           '    if cache[0] == t:', '        return']
+    skip = lambda i: ([f"    if cache[{i}] == t:", "        return"] if cached else [])  # noqa: E731
+    last = lambda i: ([f"    cache[{i}] = t"] if cached else [])                        # noqa: E731
+    args, name = (", cache", "_at") if cached else ("", "_of")
+    out = [f"def reference{name}(t, rp, ref{args}):",
+           '    """kernel.reference_at, the term counts constant."""', *skip(0)]
     for i in range(3):
         out += [f"    v, dv, ddv = {evaluation('rp', i, 2, *ref[i])}",
                 f"    ref[{i}] = v", f"    ref[{3 + i}] = dv", f"    ref[{6 + i}] = ddv"]
-    out += ["    cache[0] = t", "", "", 'def disturbance_at(t, dp, d, cache):',
-            '    """kernel.disturbance_at, the term counts constant."""',
-            '    if cache[1] == t:', '        return']
+    out += [*last(0), "", "", f"def disturbance{name}(t, dp, d{args}):",
+            '    """kernel.disturbance_at, the term counts constant."""', *skip(1)]
     out += [f"    d[{i}] = {evaluation('dp', i, 0, *dist[i])}[0]" for i in range(3)]
-    out += ["    cache[1] = t"]
+    out += last(1)
     return "\n".join(out)
 
 
@@ -358,6 +361,7 @@ def lanes_source(struct, shapes) -> str:
     its timing entries of ``I`` are constants too (law at every step, no delay, no queue); the
     stages are written out (:class:`_Unroll`)."""
     S, P, W, KW, nacc = shapes
+    Q = [(3, signals.HEAD + 3 * max(sum(axis[1:]) for axis in q)) for q in struct[4]]
     n = L.LANES
     constants = dict(struct[0]) | {"I_M": 1, "I_DELAY": 0, "I_NBUF": 1}
     mat = lambda rows: f"_stack_matrix({rows}, {n})"                        # noqa: E731
@@ -369,20 +373,21 @@ def lanes_source(struct, shapes) -> str:
             _Unroll(len(struct[3])).visit(fn)
 
     anew = {name for _, names, _ in _LANE_SOURCES for name in names} | set(_LANE_HELPERS)
-    anew |= {"soa_arrays", "lane_views"}
+    anew |= {"soa_arrays", "lane_views", "reference_of", "disturbance_of"}
     for module, names, tag in _LANE_SOURCES:
         more, text = _stripped(module, names, constants, tag, edit)
         lines += [x for x in more if x.split(" = ")[0] not in anew]
         bodies += text
     lines += [f"{name} = {value}" for name, value in _LANE_HELPERS.items()]
-    arrays = [tup(mat(k) for k in S), tup(mat(k) for k in P), tup(mat(k) for k in W),
-              tup(f"_stack_tensor({a}, {b}, {n})" for a, b in KW), mat(nacc), mat(L.V_SIZE),
-              tup(f"_stack_tensor({len(struct[3])}, {rows}, {n})" for rows in (9, 3))]
+    arrays = [tup(mat(k) for k in S), tup(mat(k) for k in P),
+              tup(f"_stack_tensor({a}, {b}, {n})" for a, b in Q), tup(mat(k) for k in W),
+              tup(f"_stack_tensor({a}, {b}, {n})" for a, b in KW), mat(nacc), mat(L.V_SIZE)]
     views = [tup(f"SL[{j}][:, l]" for j in range(len(S))), tup(f"PL[{j}][:, l]" for j in range(len(P))),
+             tup(f"QL[{j}][:, :, l]" for j in range(len(Q))),
              tup(f"WL[{j}][:, l]" for j in range(len(W))), tup(f"KWL[{j}][:, :, l]" for j in range(len(KW)))]
     bodies += ["def soa_arrays():\n    return (" + ", ".join(arrays) + ")",
-               "def lane_views(l, SL, PL, WL, KWL):\n    return (" + ", ".join(views) + ")",
-               _signals_source(struct[4])]
+               "def lane_views(l, SL, PL, QL, WL, KWL):\n    return (" + ", ".join(views) + ")",
+               _signals_source(struct[4], cached=False)]
     lines += [f"{c} = None" for c in COMPONENTS]
     return "\n".join(dict.fromkeys(lines)) + "\n\n\n" + "\n\n\n".join(bodies) + "\n"
 
@@ -460,10 +465,8 @@ def lanes(p):
                 for fn in names:
                     if fn not in ("lane_block", "run_lanes"):
                         setattr(mod, fn, kernel(getattr(mod, fn)))
-            mod.soa_arrays = kernel(mod.soa_arrays)
-            mod.lane_views = kernel(mod.lane_views)
-            mod.reference_at = entry(mod.reference_at)
-            mod.disturbance_at = entry(mod.disturbance_at)
+            for fn in ("soa_arrays", "lane_views", "reference_of", "disturbance_of"):
+                setattr(mod, fn, kernel(getattr(mod, fn)))
             mod.lane_block = entry(mod.lane_block)    # compiled on its own: no parfor pass over it
             mod.run_lanes = entry(parallel=True, nrt=False)(mod.run_lanes)
             _loaded[name] = mod
