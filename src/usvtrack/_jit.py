@@ -233,6 +233,31 @@ def _stack_intrinsics():
 stack_vector, stack_matrix, stack_tensor = _stack_intrinsics()
 
 
+def _wide_vectors_intrinsic():
+    """``wide_vectors()``: LLVM may vectorise the compiled function that calls it with the
+    machine's widest vectors. On CPUs with AVX-512 LLVM's loop vectoriser otherwise stops at
+    256 bits (its ``prefer-256-bit`` tuning); the function attribute ``"prefer-vector-width"="512"``
+    lifts that for this function alone (Clang's ``-mprefer-vector-width``; elsewhere the widest
+    vectors are smaller and it changes nothing). The width changes how many lanes one instruction
+    takes, not what a lane computes. Outside the JIT it does nothing."""
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def wide_vectors(typingctx):
+        def codegen(context, builder, sig, args):
+            # llvmlite's attribute set admits only flag attributes; a key-value attribute is
+            # written as its text, which the IR takes as it is
+            set.add(builder.function.attributes, '"prefer-vector-width"="512"')
+            return context.get_dummy_value()
+
+        return types.none(), codegen
+
+    return wide_vectors
+
+
+wide_vectors = _wide_vectors_intrinsic() if not DISABLED else (lambda: None)
+
+
 def pow2(k):
     """``2.0**k`` (exact) for an integral float ``k`` in [-1022, 1023]; any other ``k`` gives an
     unspecified value. Compiled, it is three instructions that vectorise (:func:`_pow2_intrinsic`);

@@ -31,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 from numba import prange
 
-from .._jit import kernel
+from .._jit import kernel, wide_vectors
 from ..model import lumped_disturbance
 from .kernel import (I_DIST, I_ENV, I_NZC, I_NZO, I_SAMPLED, I_SENSORS, OK, account, combine,
                      control_instant, guard, stage_rates, within)
@@ -99,6 +99,7 @@ def lane_block(r0, S, n_steps, h, AB, c, P, Q, I, max_state, ACC, status,
     """Runs ``r0 ... r0 + LANES - 1`` of a batch (as :func:`usvtrack.sim.batch.run_batch`) in
     lock-step. ``soa_arrays`` and ``lane_views`` are written by the generator for the batch's
     shapes."""
+    wide_vectors()                             # AVX-512 where the machine has it
     R = n_steps.shape[0]
     nl = min(LANES, R - r0)
     SL, PL, QL, WL, KWL, ACCL, V = soa_arrays()
