@@ -123,8 +123,11 @@ lanes_poly = _lanes_batch(hand_loops.pd_line_lanes_poly)
 
 
 def instruction_set(dispatcher) -> str:
-    """The widest vector registers in the machine code of a compiled function."""
+    """The widest vector registers in the machine code of a compiled function (compiled in this
+    process: Numba keeps no assembly of a function it loads from its disk cache)."""
     asm = dispatcher.inspect_asm(dispatcher.signatures[0])
+    if not asm:
+        return "not known (loaded from the disk cache: run with NUMBA_CACHE_DIR set to an empty directory)"
     counts = {reg: len(re.findall(rf"%{reg}\d", asm)) for reg in ("zmm", "ymm", "xmm")}
     names = {"zmm": "AVX-512 (zmm, 8 doubles)", "ymm": "AVX2 (ymm, 4 doubles)", "xmm": "SSE2 (xmm, 2 doubles)"}
     packed = len(re.findall(r"\bv?(mul|add|fmadd\d*)pd\b", asm))
@@ -213,6 +216,9 @@ def main():
         hnd = best_rate(lambda: batch(E0, n), runs * n, repeat)
         print(f"{name:30s} {scalar:>11,.0f} {lock:>11,.0f} {hnd:>11,.0f} {lock / hnd:>10.2f} {scalar / hnd:>11.2f}"
               f" {lock / scalar:>12.2f}")
+        block = sys.modules[special._lanes_name(preps[0], special.structure(preps[0]),
+                                                special._lane_shapes(preps[0]))].lane_block
+        print(f"{'':30s} instruction set of the lanes' block: {instruction_set(block)}")
     lock_step(n, 16 * threads, repeat)
 
 

@@ -25,6 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
+from usvtrack._jit import wide_vectors
 from usvtrack.trig import cos, sincos
 
 # Cybership II, paper_table2 (SPEC §2.2), derived M (E6/E7)
@@ -323,6 +324,7 @@ def _lanes(sincos):
     def pd_line_lanes(E0, h, n):
         """n RK4 steps of B = len(E0) PD closed loops in lock-step from the initial poses E0 (B, 3);
         returns (B, 9): final states and (sum e², max |e|, effort), as :func:`pd_line`."""
+        wide_vectors()             # AVX-512 where the machine has it, as usvtrack's lanes
         B = E0.shape[0]
         X_ = np.zeros((9, B))
         for l in range(B):

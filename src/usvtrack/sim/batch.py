@@ -154,7 +154,8 @@ def simulate_many(scenarios: Sequence["Scenario"], *, threads: int | None = None
     loop : {"auto", "specialised", "lanes", "generic"}, optional
         Which compiled loop runs (:mod:`usvtrack.sim.special`); with ``"lanes"``, groups of
         continuous runs advance in lock-step lanes (:mod:`usvtrack.sim.lanes`; ``"auto"`` takes
-        them once they are compiled, where they pay: :func:`usvtrack.sim.special.lanes_pay`). The results are the same, bit for bit.
+        them where they pay, :func:`usvtrack.sim.special.lanes_pay`, once they are compiled or
+        when the work pays for compiling them). The results are the same, bit for bit.
     repeats : int, optional
         How many batches like this one the caller will run (a tuner: its evaluations). ``"auto"``
         weighs a compile of the specialised loop against this much work, not one batch's.
@@ -187,7 +188,7 @@ def _kernel(group: list[Prepared], loop: str | None, repeats: int = 1):
     from . import special
 
     steps = sum(p.n_steps for p in group) * max(1, repeats)
-    if len(group) > 1 and special.use_lanes(loop, group[0]):
+    if len(group) > 1 and special.use_lanes(loop, group[0], steps):
         fast = special.lanes(group[0])
     elif special.use_specialised(loop, group[0], steps):
         fast = special.batched(group[0])

@@ -58,6 +58,11 @@ _SOURCES = ((K, ("control_instant", "control_step", "run", "stage", "stage_rates
 #: and PTC-FTTCS + PTC-SMO ideal loops, single run; the batch kernel 12-16 s more) and it runs
 #: 1.1-1.7x the general loop, so it pays back after 1-6 minutes of work.
 AUTO_STEPS = 200_000_000
+#: "auto" compiles the lock-step lanes for a batch of at least this many run-steps where they pay
+#: (:func:`lanes_pay`). Measured on a 2-core machine: the PD lanes compile in about 70 s and run
+#: 3x the specialised scalar batch (about 17 M run-steps/s there), so 2e9 run-steps (2 minutes of
+#: the scalar batch) save about what the compile costs.
+AUTO_LANE_STEPS = 2_000_000_000
 LOOPS = ("auto", "specialised", "lanes", "generic")
 
 _lock = threading.Lock()
@@ -545,16 +550,17 @@ def lanes_pay(p) -> bool:
     return int(p.I[K.I_NZC]) == 0 and int(p.I[K.I_NZO]) == 0
 
 
-def use_lanes(loop: str | None, p) -> bool:
-    """Whether a batch shaped like prepared run ``p`` runs in lock-step lanes
-    (:func:`usvtrack.sim.lanes.eligible` runs only): asked for (``loop="lanes"``), or with
-    ``"auto"`` when they are already compiled (:func:`lanes_cached`) and measured faster for such
-    runs (:func:`lanes_pay`); the same bits either way. "auto" does not compile them: a compile
-    takes 1-5 minutes, and whether it pays is only known after it."""
+def use_lanes(loop: str | None, p, steps: int = 0) -> bool:
+    """Whether a batch shaped like prepared run ``p`` (``steps`` run-steps in all) runs in
+    lock-step lanes (:func:`usvtrack.sim.lanes.eligible` runs only): asked for
+    (``loop="lanes"``), or with ``"auto"`` where they were measured faster (:func:`lanes_pay`) and
+    are already compiled (:func:`lanes_cached`) or the work pays for compiling them
+    (:data:`AUTO_LANE_STEPS`); the same bits either way."""
     if _jit.DISABLED or not L.eligible(p.I):
         return False
     loop = choice(loop)
-    return loop == "lanes" or (loop == "auto" and lanes_pay(p) and lanes_cached(p))
+    return loop == "lanes" or (loop == "auto" and lanes_pay(p)
+                               and (steps >= AUTO_LANE_STEPS or lanes_cached(p)))
 
 
 def use_specialised(loop: str | None, p, steps: int) -> bool:
