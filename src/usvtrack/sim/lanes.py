@@ -60,15 +60,16 @@ def lane_stage(i, k, h, S, P, Q, W, KW, I, AB, c, hydro, adot, forces, zdot, obs
     :func:`usvtrack.sim.kernel.stage` computes it: the stage states
     (:func:`usvtrack.sim.kernel.combine`), the signals at the stage's time and
     :func:`usvtrack.sim.kernel.stage_rates`. The signals are evaluated without the single run's
-    cache of the last time (the same values: an evaluation depends on the time alone), and not
-    at a node ``c[i] = 0``, the sample's time, where they are in ``W`` already."""
+    cache of the last time (the same values: an evaluation depends on the time alone), and only
+    where the stage's node differs from the one before (the same time: they are in ``W`` already;
+    with the stages written out, the nodes are constants)."""
     Kp, Ka, Kz, Ko = KW
     combine(S[0], Kp, AB, i, i, h, W[0])
     combine(S[1], Ka, AB, i, i, h, W[1])
     combine(S[2], Kz, AB, i, i, h, W[2])
     combine(S[3], Ko, AB, i, i, h, W[3])
     ts = 0.0 + (k + c[i]) * h
-    if c[i] != 0.0:
+    if c[i] != c[i - 1] if i > 0 else c[i] != 0.0:
         if I[I_DIST] != 0:
             disturbance_of(ts, Q[1], W[11])
         if I[I_NZC] > 0:
@@ -132,12 +133,15 @@ def lane_block(r0, S, n_steps, h, AB, c, P, Q, I, max_state, ACC, status,
             alive += V[V_ALIVE, l] != 0.0
         if alive == 0:
             break
+        # the last stage's node 1 is this sample's time: its signals are in W (the same values)
+        again = k > 0 and c[s - 1] == 1.0
         for l in range(LANES):                 # signals, control instant and stage 0 at t_k
             Sl, Pl, Ql, Wl, KWl = lane_views(l, SL, PL, QL, WL, KWL)
             t = 0.0 + k * V[V_H, l]
             V[V_T, l] = t
-            reference_of(t, Ql[0], Wl[10])
-            if disturbed:
+            if not (again and I[I_NZC] > 0):
+                reference_of(t, Ql[0], Wl[10])
+            if disturbed and not again:
                 disturbance_of(t, Ql[1], Wl[11])
             control_instant(k, t, V[V_H, l], Sl, Pl, Wl, KWl, I, AB, c, Wl[10])
             V[V_LIMIT, l] = lane_stage(0, k, V[V_H, l], Sl, Pl, Ql, Wl, KWl, I, AB, c,
