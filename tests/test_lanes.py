@@ -98,10 +98,14 @@ def test_which_runs_take_the_lanes(monkeypatch):
     euler = prepare(pd.updated({"simulation.method": "euler"}))         # never compiled here
     assert not special.lanes_cached(euler) and not special.use_lanes("auto", euler)
     assert special.use_lanes("lanes", euler)
+    big = special.AUTO_LANE_STEPS                                       # work that pays for the compile
+    assert special.use_lanes("auto", euler, big) and not special.use_lanes("auto", euler, big - 1)
+    assert not special.use_lanes("specialised", euler, big)
     monkeypatch.setattr(special, "lanes_cached", lambda p: True)        # compiled, but slower there:
     ptc = prepare(load_scenario(CASES["ptc_smo"]))                      # controller and observer states
     assert special.lanes_pay(p) and not special.lanes_pay(ptc)
     assert not special.use_lanes("auto", ptc) and special.use_lanes("lanes", ptc)
+    assert not special.use_lanes("auto", ptc, 10 * big)
     monkeypatch.undo()
     sampled = prepare(pd.updated({"controller.rate": 50.0}))
     windy = prepare(pd.updated({"environment.wind.speed": 2.0}))

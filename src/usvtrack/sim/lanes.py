@@ -3,25 +3,31 @@
 :func:`run_batch` of :mod:`usvtrack.sim.batch` runs each run's loop to its end, one after another
 on each thread: the code is scalar and each step waits for the one before. Here a block of
 ``LANES`` runs takes each step together. Every array is struct-of-arrays, ``(n, LANES)``, on the
-stack (:func:`usvtrack._jit.stack_matrix`), and every phase of the step is a loop over the lanes
-that calls the same component kernels on the lane's column (``X[:, l]``). With the kernels inlined
-(the specialised loop, :mod:`usvtrack.sim.special`) and the sizes literal, a phase is straight-line
-code in the lane index, which LLVM's loop vectoriser packs into SIMD registers; phases it cannot
-pack (signal evaluation, the metrics) run as scalar loops over the lanes.
+stack (:func:`usvtrack._jit.stack_matrix`), the packed signals included, and a step is three loops
+over the lanes, each calling the same component kernels as the single-run loop on the lane's
+columns (``X[:, l]``): the signals, the control instant and Runge–Kutta stage 0; Θ and the
+metrics; the other stages (written out), the new state, the guard's test and the commit. With
+the kernels inlined (the specialised loop, :mod:`usvtrack.sim.special`) and the sizes literal,
+each loop is straight-line code in the lane index, which LLVM's loop vectoriser packs into SIMD
+registers (AVX-512 where the machine has it: :func:`usvtrack._jit.wide_vectors`). Where the
+single run branches on a value, the lanes select: the metrics (:func:`usvtrack.metrics.put_select`)
+and the commit (:func:`commit`).
 
 Each lane performs exactly the floating-point operations of the single-run loop's continuous
 path (:func:`usvtrack.sim.kernel.run`, in the same order; the sine and cosine are
 :func:`usvtrack.trig.sincos`, the same arithmetic vectorised or not), so its results are
-bit-identical to a single run and do not depend on the block, the batch width or the threads. A lane that reaches its last step or diverges stops: its state is no longer
-committed and its metrics no longer accumulate, while the other lanes go on. Past the end of the
-batch the last run is repeated in the spare lanes and its copies are discarded.
+bit-identical to a single run and do not depend on the block, the batch width or the threads. A
+lane that reaches its last step or diverges stops: its state is no longer committed and its
+metrics no longer accumulate, while the other lanes go on. Past the end of the batch the last run
+is repeated in the spare lanes and its copies are discarded.
 
-Which runs: asked for with ``loop="lanes"`` (measured: 1.67x the specialised scalar batch for PD,
-0.90x for PTC-FTTCS + PTC-SMO, whose tanh and powers are libm calls; a compile of 1-5 minutes), or
-with ``"auto"`` once compiled, where they pay (:func:`usvtrack.sim.special.use_lanes`,
-:func:`usvtrack.sim.special.lanes_pay`); the continuous loop only (the paper's ideal timing: no
-``rate``, ``delay`` or sensors, so the law acts at every step) without the environment
-(:func:`eligible`); the sampled loop keeps the scalar batch. ``lane_block`` and ``run_lanes`` are templates:
+Which runs: asked for with ``loop="lanes"`` (measured: about 3x the specialised scalar batch for
+PD; 0.8x for PTC-FTTCS + PTC-SMO, whose tanh and powers are libm calls that keep its loops scalar;
+a compile of 1-5 minutes), or with ``"auto"`` where they pay (:func:`usvtrack.sim.special.use_lanes`,
+:func:`usvtrack.sim.special.lanes_pay`): once compiled, or for work that pays for the compile;
+the continuous loop only (the paper's ideal timing: no ``rate``, ``delay`` or sensors, so the law
+acts at every step) without the environment (:func:`eligible`); the sampled loop keeps the scalar
+batch. ``lane_stage``, ``sample``, ``lane_block`` and ``run_lanes`` are templates:
 :mod:`usvtrack.sim.special` writes them, with the components bound and the array shapes of a group
 of runs, into a generated module (see :func:`usvtrack.sim.special.lanes`).
 """
@@ -36,8 +42,8 @@ from ..model import lumped_disturbance
 from .kernel import (I_DIST, I_ENV, I_NZC, I_NZO, I_SAMPLED, I_SENSORS, OK, account, combine,
                      control_instant, guard, stage_rates, within)
 
-#: Runs per block: two AVX2 registers of 4 doubles per value (a width of 4 was not measured
-#: against it; docs/architecture.md, "Lock-step lanes").
+#: Runs per block: one AVX-512 register of 8 doubles per value, or two AVX2 registers (other
+#: widths were not measured; a block per thread at a time, so 16 runs keep two threads busy).
 LANES = 8
 #: Rows of the per-lane scalars (``V`` of :func:`lane_block`).
 V_H, V_T, V_N, V_BOUND, V_ALIVE, V_LIMIT, V_CODE, V_STEP, V_BAD, V_FINE = range(10)

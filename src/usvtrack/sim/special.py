@@ -19,7 +19,8 @@ or the environment variable ``USVTRACK_LOOP``): ``"specialised"``, ``"generic"``
 (the specialised loop, and batches of continuous runs in lock-step lanes: :mod:`usvtrack.sim.lanes`)
 or ``"auto"`` (default): the specialised loop if it is already compiled on this machine or the
 work is long enough to pay for compiling it (:data:`AUTO_STEPS`), else the general one; and the
-lanes for a batch whose lanes are already compiled (:func:`use_lanes`). Without JIT
+lanes for a batch where they pay, once compiled or for work that pays for their compile
+(:func:`use_lanes`, :data:`AUTO_LANE_STEPS`). Without JIT
 (``NUMBA_DISABLE_JIT=1``) both are the same Python code, and the general loop is used.
 """
 
@@ -543,10 +544,10 @@ def lanes_cached(p) -> bool:
 def lanes_pay(p) -> bool:
     """Whether lock-step lanes were measured faster than the scalar batch for runs shaped like
     prepared run ``p``: when the stage derivatives are the plant's and the actuators' alone (no
-    controller or observer state), which is plain arithmetic and vectorises (PD: 1.6-1.7x the
-    scalar batch). With controller or observer states every stage also runs the laws' libm calls
-    (tanh, pow), one lane at a time: PTC-FTTCS + PTC-SMO measured 0.90x the scalar batch once the
-    scalar loop's stages were written out (architecture.md, performance note 9)."""
+    controller or observer state), which is plain arithmetic and vectorises (PD: about 3x the
+    scalar batch). With controller or observer states the laws' libm calls (tanh, pow) keep the
+    lanes' loops scalar: PTC-FTTCS + PTC-SMO measured 0.78x the scalar batch (architecture.md,
+    performance note 15)."""
     return int(p.I[K.I_NZC]) == 0 and int(p.I[K.I_NZO]) == 0
 
 
