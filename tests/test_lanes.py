@@ -101,11 +101,11 @@ def test_which_runs_take_the_lanes(monkeypatch):
     big = special.AUTO_LANE_STEPS                                       # work that pays for the compile
     assert special.use_lanes("auto", euler, big) and not special.use_lanes("auto", euler, big - 1)
     assert not special.use_lanes("specialised", euler, big)
-    monkeypatch.setattr(special, "lanes_cached", lambda p: True)        # compiled, but slower there:
-    ptc = prepare(load_scenario(CASES["ptc_smo"]))                      # controller and observer states
-    assert special.lanes_pay(p) and not special.lanes_pay(ptc)
-    assert not special.use_lanes("auto", ptc) and special.use_lanes("lanes", ptc)
-    assert not special.use_lanes("auto", ptc, 10 * big)
+    ptc = prepare(load_scenario(CASES["ptc_smo"]))                      # controller and observer states:
+    assert special.lanes_pay(p) and not special.lanes_pay(ptc)          # "auto" does not compile them,
+    assert not special.use_lanes("auto", ptc, 10 * big) and special.use_lanes("lanes", ptc)
+    monkeypatch.setattr(special, "lanes_cached", lambda p: True)        # but takes them once compiled
+    assert special.use_lanes("auto", ptc)
     monkeypatch.undo()
     sampled = prepare(pd.updated({"controller.rate": 50.0}))
     windy = prepare(pd.updated({"environment.wind.speed": 2.0}))

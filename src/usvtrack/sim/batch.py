@@ -154,8 +154,8 @@ def simulate_many(scenarios: Sequence["Scenario"], *, threads: int | None = None
     loop : {"auto", "specialised", "lanes", "generic"}, optional
         Which compiled loop runs (:mod:`usvtrack.sim.special`); with ``"lanes"``, groups of
         continuous runs advance in lock-step lanes (:mod:`usvtrack.sim.lanes`; ``"auto"`` takes
-        them where they pay, :func:`usvtrack.sim.special.lanes_pay`, once they are compiled or
-        when the work pays for compiling them). The results are the same, bit for bit.
+        them once they are compiled, or where the work pays for compiling them:
+        :func:`usvtrack.sim.special.use_lanes`). The results are the same, bit for bit.
     repeats : int, optional
         How many batches like this one the caller will run (a tuner: its evaluations). ``"auto"``
         weighs a compile of the specialised loop against this much work, not one batch's.

@@ -19,8 +19,8 @@ or the environment variable ``USVTRACK_LOOP``): ``"specialised"``, ``"generic"``
 (the specialised loop, and batches of continuous runs in lock-step lanes: :mod:`usvtrack.sim.lanes`)
 or ``"auto"`` (default): the specialised loop if it is already compiled on this machine or the
 work is long enough to pay for compiling it (:data:`AUTO_STEPS`), else the general one; and the
-lanes for a batch where they pay, once compiled or for work that pays for their compile
-(:func:`use_lanes`, :data:`AUTO_LANE_STEPS`). Without JIT
+lanes for a batch once they are compiled, or where the work pays for their compile
+(:func:`use_lanes`, :func:`lanes_pay`, :data:`AUTO_LANE_STEPS`). Without JIT
 (``NUMBA_DISABLE_JIT=1``) both are the same Python code, and the general loop is used.
 """
 
@@ -542,26 +542,28 @@ def lanes_cached(p) -> bool:
 
 
 def lanes_pay(p) -> bool:
-    """Whether lock-step lanes were measured faster than the scalar batch for runs shaped like
-    prepared run ``p``: when the stage derivatives are the plant's and the actuators' alone (no
-    controller or observer state), which is plain arithmetic and vectorises (PD: about 3x the
-    scalar batch). With controller or observer states the laws' libm calls (tanh, pow) keep the
-    lanes' loops scalar: PTC-FTTCS + PTC-SMO measured 0.78x the scalar batch (architecture.md,
-    performance note 15)."""
+    """Whether "auto" compiles the lock-step lanes for a large batch of runs shaped like prepared
+    run ``p`` (:data:`AUTO_LANE_STEPS`): when the stage derivatives are the plant's and the
+    actuators' alone (no controller or observer state), which is plain arithmetic and vectorises
+    whole (PD: about 3x the scalar batch). With controller or observer states the laws' libm calls
+    (tanh, pow) keep the lanes' loops scalar: PTC-FTTCS + PTC-SMO measured 1.05-1.4x the scalar
+    batch for a compile of about 5 minutes, and other laws were not measured (architecture.md,
+    performance note 15); "auto" takes such lanes only once they are compiled."""
     return int(p.I[K.I_NZC]) == 0 and int(p.I[K.I_NZO]) == 0
 
 
 def use_lanes(loop: str | None, p, steps: int = 0) -> bool:
     """Whether a batch shaped like prepared run ``p`` (``steps`` run-steps in all) runs in
     lock-step lanes (:func:`usvtrack.sim.lanes.eligible` runs only): asked for
-    (``loop="lanes"``), or with ``"auto"`` where they were measured faster (:func:`lanes_pay`) and
-    are already compiled (:func:`lanes_cached`) or the work pays for compiling them
-    (:data:`AUTO_LANE_STEPS`); the same bits either way."""
+    (``loop="lanes"``), or with ``"auto"`` when they are already compiled (:func:`lanes_cached`:
+    measured faster than the scalar batch for PD and PTC-FTTCS + PTC-SMO) or when the work pays
+    for compiling them (:func:`lanes_pay`, :data:`AUTO_LANE_STEPS`); the same bits either way."""
     if _jit.DISABLED or not L.eligible(p.I):
         return False
     loop = choice(loop)
-    return loop == "lanes" or (loop == "auto" and lanes_pay(p)
-                               and (steps >= AUTO_LANE_STEPS or lanes_cached(p)))
+    if loop != "auto":
+        return loop == "lanes"
+    return lanes_cached(p) or (lanes_pay(p) and steps >= AUTO_LANE_STEPS)
 
 
 def use_specialised(loop: str | None, p, steps: int) -> bool:
