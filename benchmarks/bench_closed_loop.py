@@ -125,7 +125,7 @@ lanes_poly = _lanes_batch(hand_loops.pd_line_lanes_poly)
 def instruction_set(dispatcher) -> str:
     """The widest vector registers in the machine code of a compiled function (compiled in this
     process: Numba keeps no assembly of a function it loads from its disk cache)."""
-    asm = dispatcher.inspect_asm(dispatcher.signatures[0])
+    asm = dispatcher.inspect_asm(dispatcher.signatures[0]) if dispatcher.signatures else ""
     if not asm:
         return "not known (loaded from the disk cache: run with NUMBA_CACHE_DIR set to an empty directory)"
     counts = {reg: len(re.findall(rf"%{reg}\d", asm)) for reg in ("zmm", "ymm", "xmm")}
