@@ -111,9 +111,11 @@ def accumulate(acc, mpar, t, h, e1, e2, e3, tau, applied, obs_err, tau_c, x, sat
     ``saturated``: an actuator or the allocation is at a limit; ``live``: the sample counts (a
     lock-step lane that has stopped passes False).
 
-    Every entry is updated without a branch: its new value is computed and kept where the
-    condition holds (:func:`_put`). The values are those of the conditional updates; a loop over
-    lock-step lanes vectorises."""
+    Every entry is updated through :func:`_put` (``acc[i] = value`` where the condition holds):
+    a branch in the scalar loops; the lock-step lanes bind :func:`put_select` in its place, a
+    select, so that their loop over the lanes vectorises. The values are the same either way. The
+    settling thresholds, then the observer's, fill the accumulator's tail
+    (:meth:`MetricsSpec.accumulator`)."""
     ne = int(mpar[1])
     late = live & (t >= mpar[0])
     applied = live & applied

@@ -75,7 +75,7 @@ def lane_stage(i, k, h, S, P, Q, W, KW, I, AB, c, hydro, adot, forces, zdot, obs
     combine(S[2], Kz, AB, i, i, h, W[2])
     combine(S[3], Ko, AB, i, i, h, W[3])
     ts = 0.0 + (k + c[i]) * h
-    if c[i] != c[i - 1] if i > 0 else c[i] != 0.0:
+    if c[i] != (c[i - 1] if i > 0 else 0.0):  # a new node; at 0 the sample's signals are in W
         if I[I_DIST] != 0:
             disturbance_of(ts, Q[1], W[11])
         if I[I_NZC] > 0:
