@@ -1,9 +1,9 @@
 """usvtrack's vectorisable tanh (``usvtrack.trig.tanh``, T4–T6) against libm's, measured in the same run.
 
 A call to libm keeps a loop scalar; ``trig.tanh`` is arithmetic with one branch, which LLVM turns
-into a select when it vectorises a loop. The compiled loop still keeps libm's ``math.tanh``, for
-reasons measured in the whole loop (docs/architecture.md, "Sine, cosine and tanh"). This prints,
-for both:
+into a select when it vectorises a loop. The compiled loop takes its tanh from ``trig`` (the laws,
+the observer; measured in the whole loop: docs/architecture.md, "Sine, cosine and tanh"). This
+prints, for both:
 
 * accuracy against glibc's ``np.tanh`` (max ulp, share of identical results) per range;
 * latency: a chain ``x = tanh(3x + 0.1)``, each call waiting for the last (ns per call);

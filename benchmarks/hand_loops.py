@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit
 
 from usvtrack._jit import wide_vectors
-from usvtrack.trig import cos, sincos
+from usvtrack.trig import cos, sincos, tanh
 
 # Cybership II, paper_table2 (SPEC §2.2), derived M (E6/E7)
 M11, M22, M23, M33 = 25.8, 33.8, 1.0948, 2.76
@@ -220,7 +220,7 @@ def smo_axis(e, bt, theta_hat):
     """(x2_hat_dot, theta_hat_dot) of E28 for one axis."""
     ae = abs(e)
     rt = math.sqrt(ae)
-    th = math.tanh(BETA2 * e)
+    th = tanh(BETA2 * e)
     return (bt + theta_hat + A1 * (rt + A3SQ * ae * rt) * th,
             A2 * (BETA1 * th + 4.0 * A3SQ * e + 3.0 * A3SQ * BETA1 * ae * rt * th))
 

@@ -7,7 +7,10 @@ and cosine became usvtrack's own (:mod:`usvtrack.trig`, issue #12). That change 
 laws' columns by at most 1e-10 of each column's scale and those of laws with sign switches (FITSMC,
 FTC-FTTCS with the observer, the sign-form observer) by up to 5e-4 in their chattering inputs; the
 metrics by at most 4e-9, except the diverging as-printed FITSMC ablation (control effort 1.3 %):
-docs/architecture.md, "Sine and cosine".
+docs/architecture.md, "Sine and cosine". Re-recorded a second time when the laws and the observer
+took usvtrack's tanh in place of libm's (:func:`usvtrack.trig.tanh`, issue #12): the smooth laws'
+columns moved by at most 4e-11 of each column's scale, the chattering inputs of FTC-FTTCS with the
+observer by up to 7e-4; the metrics by at most 2e-9 (docs/architecture.md, "Sine, cosine and tanh").
 """
 
 from __future__ import annotations

@@ -27,6 +27,7 @@ import math
 from ._jit import kernel
 from .model import MINV
 from .ops import fpow, sgn
+from .trig import tanh
 
 #: Cap on the iterations of the safeguarded Newton solvers. Each iteration either takes a Newton
 #: step inside the bracket or halves it, so 200 iterations always reach double precision.
@@ -146,8 +147,8 @@ def innovation_residual(u, A1, A2, mu, beta1, beta2, slope1, ured, sign_form):
             g += A2 * 3.0 * mu * u3
             dg += A2 * 9.0 * mu * u2
         return g, dg
-    t1 = math.tanh(slope1 * u2)                           # E28
-    t2 = math.tanh(beta2 * u2)
+    t1 = tanh(slope1 * u2)                           # E28
+    t2 = tanh(beta2 * u2)
     d1 = slope1 * 2.0 * u * (1.0 - t1 * t1)
     d2 = beta2 * 2.0 * u * (1.0 - t2 * t2)
     g = u2 + A1 * (u + mu * u3) * t1 + A2 * (beta1 * t2 + 4.0 * mu * u2)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+from . import trig
 from ._jit import kernel
 
 #: Floor used when a negative power of |x| is needed (SPEC §0.2): |x|^-a := max(|x|, EPS_POW)^-a.
@@ -72,4 +73,4 @@ def switch(x, width):
     """sign(x) if ``width == 0``, else tanh(x / width): the smooth replacement of sgn."""
     if width == 0.0:
         return sgn(x)
-    return math.tanh(x / width)
+    return trig.tanh(x / width)

@@ -25,11 +25,10 @@ loop of them vectorises; the sine and cosine have no branches, tanh one, which L
 turns into a select (the same bits). Scalars only (the compiled helpers never allocate); NumPy
 post-processing keeps ``np.sin``, ``np.cos``, ``np.tanh``.
 
-Every loop (single runs, batches, lanes) takes its sine and cosine from here, so they compute the
-same bits whatever the platform's libm. The laws and the observer keep libm's ``math.tanh``:
-measured in the loop, :func:`tanh` made single runs no slower but gave the lock-step lanes nothing
-(their block stays scalar around its branch), and a form without the branch gave the lanes
-1.25-1.3x but made single runs slower (docs/architecture.md, "Sine, cosine and tanh";
+Every loop (single runs, batches, lanes) takes its sine, cosine and tanh from here (the laws, the
+observer, ``usvtrack.ops.switch``), so they compute the same bits whatever the platform's libm and
+a loop of them can vectorise. Measured in the loop: single runs of PTC-FTTCS + PTC-SMO 1.12x faster
+than with libm's tanh, its lanes 1.05-1.6x (noisy; docs/architecture.md, "Sine, cosine and tanh";
 ``benchmarks/bench_tanh.py``).
 """
 

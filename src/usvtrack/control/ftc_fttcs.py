@@ -25,6 +25,7 @@ from .._jit import entry, kernel
 from ..config import ConfigError, option
 from ..model import apply_b_inv
 from ..ops import fpow, sig
+from ..trig import tanh
 from .base import CONTROLLERS, Controller, tracking_errors
 
 
@@ -47,7 +48,7 @@ def _axis(e1, e2, dd_ref, theta_hat, cp):
     ph, dph = phi(e1, a, phi0)
     s = e2 + kap1 * ph + kap2 * sig(e1, b)                                     # E40
     w = (dd_ref - kap1 * dph * e2 - kap2 * b * fpow(abs(e1), b - 1.0) * e2
-         - c1 * sig(s, p_f) - c2 * sig(s, g_f) - c3 * math.tanh(s / phi1)
+         - c1 * sig(s, p_f) - c2 * sig(s, g_f) - c3 * tanh(s / phi1)
          - use_obs * theta_hat)                                                # E42
     return w, s
 

@@ -28,6 +28,7 @@ from ..config import AUTO, Auto, ConfigError, option
 from ..implicit import solve_innovation
 from ..model import apply_b, rot
 from ..ops import sgn
+from ..trig import tanh
 from .base import OBSERVERS, Observer
 
 
@@ -43,8 +44,8 @@ def _axis(e, bt, theta_hat, op):
         s2 = s1
         g = 1.0
     else:                              # E28
-        s2 = math.tanh(beta2 * e)
-        s1 = s2 if slope1 == beta2 else math.tanh(slope1 * e)
+        s2 = tanh(beta2 * e)
+        s1 = s2 if slope1 == beta2 else tanh(slope1 * e)
         g = beta1
     dx2 = bt + theta_hat + a1 * (rt + a3sq * ae * rt) * s1
     if ured != 0.0:

@@ -545,10 +545,10 @@ def lanes_pay(p) -> bool:
     """Whether "auto" compiles the lock-step lanes for a large batch of runs shaped like prepared
     run ``p`` (:data:`AUTO_LANE_STEPS`): when the stage derivatives are the plant's and the
     actuators' alone (no controller or observer state), which is plain arithmetic and vectorises
-    whole (PD: about 3x the scalar batch). With controller or observer states the laws' libm calls
-    (tanh, pow) keep the lanes' loops scalar: PTC-FTTCS + PTC-SMO measured 1.05-1.4x the scalar
-    batch for a compile of about 5 minutes, and other laws were not measured (architecture.md,
-    performance note 15); "auto" takes such lanes only once they are compiled."""
+    whole (PD: about 3x the scalar batch). With controller or observer states the lanes' loops
+    stayed scalar where measured (PTC-FTTCS + PTC-SMO, whose law calls libm's ``pow``): 1.4-1.8x
+    the scalar batch for a compile of about 6 minutes, and other laws were not measured
+    (architecture.md, performance note 15); "auto" takes such lanes only once they are compiled."""
     return int(p.I[K.I_NZC]) == 0 and int(p.I[K.I_NZO]) == 0
 
 
