@@ -172,8 +172,29 @@ def test_tanh_vectorised_and_scalar_loops_agree_bit_for_bit():
 @pytest.mark.parametrize("loop", [_both, _tanh])
 def test_their_loops_are_vectorised(loop):
     """No call is left in the loop, so LLVM packs it: packed double multiplies (SSE2 ``mulpd`` or
-    AVX ``vmulpd``) in the machine code."""
+    AVX ``vmulpd``) in the machine code. Compiled afresh: code loaded from Numba's disk cache
+    (``_both`` is cached, and another test or worker may have written it) has no assembly text."""
+    loop = njit(**{k: v for k, v in loop.targetoptions.items() if k not in ("cache", "nopython")})(loop.py_func)
     loop(np.zeros(8))
     asm = loop.inspect_asm(loop.signatures[0])
     assert len(re.findall(r"\bv?mulpd\b", asm)) >= 8
     assert not re.search(r"call.*(tanh|sin|cos)", asm)
+
+
+def test_no_compiled_kernel_calls_libm_tanh():
+    """The loop's kernels take tanh from :mod:`usvtrack.trig` (one libm call would keep a lane loop
+    scalar and give other bits): no function decorated as a kernel or an entry uses ``math.tanh``."""
+    import ast
+    from pathlib import Path
+
+    import usvtrack
+
+    offenders = []
+    for path in Path(usvtrack.__file__).parent.rglob("*.py"):
+        for fn in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(fn, ast.FunctionDef):
+                continue
+            names = {ast.unparse(d).split("(")[0] for d in fn.decorator_list}
+            if names & {"kernel", "entry", "scalar_kernel"} and "math.tanh" in ast.unparse(fn):
+                offenders.append(f"{path.name}:{fn.name}")
+    assert not offenders
