@@ -174,7 +174,8 @@ def test_their_loops_are_vectorised(loop):
     """No call is left in the loop, so LLVM packs it: packed double multiplies (SSE2 ``mulpd`` or
     AVX ``vmulpd``) in the machine code. Compiled afresh: code loaded from Numba's disk cache
     (``_both`` is cached, and another test or worker may have written it) has no assembly text."""
-    loop = njit(**{k: v for k, v in loop.targetoptions.items() if k not in ("cache", "nopython")})(loop.py_func)
+    options = {k: v for k, v in loop.targetoptions.items() if k not in ("cache", "nopython")}
+    loop = njit(**options)(loop.py_func)
     loop(np.zeros(8))
     asm = loop.inspect_asm(loop.signatures[0])
     assert len(re.findall(r"\bv?mulpd\b", asm)) >= 8

@@ -147,7 +147,7 @@ def innovation_residual(u, A1, A2, mu, beta1, beta2, slope1, ured, sign_form):
             g += A2 * 3.0 * mu * u3
             dg += A2 * 9.0 * mu * u2
         return g, dg
-    t1 = tanh(slope1 * u2)                           # E28
+    t1 = tanh(slope1 * u2)                                # E28
     t2 = tanh(beta2 * u2)
     d1 = slope1 * 2.0 * u * (1.0 - t1 * t1)
     d2 = beta2 * 2.0 * u * (1.0 - t2 * t2)
