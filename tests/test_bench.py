@@ -337,7 +337,7 @@ def test_bench_and_tune_leave_the_loop_to_the_policy(tiny, tmp_path, monkeypatch
 
     steps = []                                # lanes compiled by an earlier test would take this group
     monkeypatch.setattr(special, "use_lanes", lambda loop, p, steps=0: False)
-    monkeypatch.setattr(special, "use_specialised", lambda loop, p, n: steps.append(n) or False)
+    monkeypatch.setattr(special, "use_specialised", lambda loop, p, n, *_: steps.append(n) or False)
     run = {"reference": {"kind": "line"}, "controller": {"kind": "pd"}, "simulation": {"t_end": 0.1, "dt": 1e-3}}
     group = [prepare(load_scenario(run)), prepare(load_scenario(run))]
     original(group, None, 5)

@@ -198,6 +198,37 @@ def test_ctrl_c_leaves_no_partial_set_and_keeps_the_old_one(tmp_path, capsys, mo
     assert code == 130 and not (tmp_path / "new").exists() and leftovers(tmp_path) == []
 
 
+def stop(proc: subprocess.Popen, signum: int, timeout: float = 120.0) -> str:
+    """Send ``signum`` and return the process's stderr once it exited; if it does not exit within
+    ``timeout``, fail with where it was (SIGUSR1: the command prints every thread's stack)."""
+    proc.send_signal(signum)
+    try:
+        return proc.communicate(timeout=timeout)[1]
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGUSR1)
+        time.sleep(3.0)
+        proc.kill()
+        err = proc.communicate()[1]
+        pytest.fail(f"no exit within {timeout:g} s of signal {signum}; where it was:\n{err[-6000:]}")
+
+
+@POSIX
+def test_sigusr1_prints_every_threads_stack_and_the_command_carries_on(tmp_path):
+    path = scenario_file(tmp_path, {"simulation.t_end": 1e5})      # 1e8 steps: minutes
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "usvtrack", "run", str(path), "--out", str(out), "--no-log"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not leftovers(tmp_path) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGUSR1)
+    time.sleep(1.0)
+    assert proc.poll() is None                                      # it carries on
+    err = stop(proc, signal.SIGTERM)
+    assert proc.returncode == 143 and "usvtrack: terminated" in err, err
+    assert "Current thread" in err and 'File "' in err and "usvtrack" in err, err
+
+
 @POSIX
 def test_sigterm_cleans_up_and_exits_143(tmp_path):
     path = scenario_file(tmp_path, {"simulation.t_end": 1e5})      # 1e8 steps: minutes
@@ -209,8 +240,7 @@ def test_sigterm_cleans_up_and_exits_143(tmp_path):
         time.sleep(0.05)
     assert leftovers(tmp_path), "the run's temporary directory never appeared"
     time.sleep(0.5)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=60)
+    err = stop(proc, signal.SIGTERM)
     assert proc.returncode == 143, err
     assert "Traceback" not in err and "usvtrack: terminated" in err
     assert not out.exists() and leftovers(tmp_path) == []
@@ -637,8 +667,7 @@ def test_a_second_process_is_told_which_process_holds_the_store(tmp_path, capsys
         assert code == 2
         one_error_line(err, "in use by another sweep", f"process {first.pid}", "wait for it")
     finally:
-        first.send_signal(signal.SIGTERM)
-        _, first_err = first.communicate(timeout=60)
+        first_err = stop(first, signal.SIGTERM)
     assert first.returncode == 143 and "sweep interrupted" in first_err
     assert _count(out / "runs.sqlite") >= before
     assert not (out / ".runs.sqlite.lock").exists()

@@ -146,6 +146,23 @@ def test_the_specialised_loop_is_bit_identical_on_a_real_boat():
     assert strip_timing(many_fast[0]) == strip_timing(slow.metrics)
 
 
+@pytest.mark.skipif(DISABLED, reason="the specialised loop needs the JIT")
+def test_auto_takes_the_specialised_batch_only_once_the_batch_is_compiled(monkeypatch):
+    """Another process may have compiled a structure's single-run loop and not its batch kernel:
+    "auto" then takes the specialised loop for single runs only, so a small batch (a sweep's) does
+    not stop for a compile of the batch kernel (this stalled a CI sweep)."""
+    from usvtrack.sim import special
+
+    p = prepare(load_scenario(scenario_dict("line", "pd", "none", t_end=0.01, dt=1e-3)))
+    monkeypatch.setattr(special, "_loaded", {})
+    monkeypatch.setattr(special, "_on_disk", lambda module, function: function == "run")
+    assert special.use_specialised("auto", p, 10) and not special.use_specialised("auto", p, 10, "run_batch")
+    assert special.use_specialised("auto", p, special.AUTO_STEPS, "run_batch")   # work that pays
+    assert special.use_specialised("specialised", p, 10, "run_batch")
+    monkeypatch.setattr(special, "_on_disk", lambda module, function: function == "run_batch")
+    assert special.use_specialised("auto", p, 10, "run_batch") and not special.use_specialised("auto", p, 10)
+
+
 @pytest.mark.parametrize("reference, disturbance", [
     ({"kind": "lemniscate"}, {"kind": "tv2"}),                  # cosine terms, tangent heading
     ({"kind": "waypoints"}, {"kind": "harmonic", "bias": [0.1, 0.0, -0.2],

@@ -37,6 +37,9 @@ exit status:
        saved (--debug prints it instead); please report it
   130  interrupted by Ctrl-C (143 SIGTERM, 141 closed output pipe); nothing partial
        is left behind
+
+kill -USR1 <pid> prints where a running command is (each thread's Python stack) to
+stderr, and the command carries on.
 """
 
 #: errno values of OSErrors that are the environment's doing (exit 2), not a bug (exit 3).
@@ -605,7 +608,10 @@ def _internal_error(args, err: BaseException) -> int:
 
 @contextlib.contextmanager
 def _terminate_as_interrupt():
-    """While a command runs, SIGTERM raises :class:`Terminated` (cleanup runs, exit 143)."""
+    """While a command runs, SIGTERM raises :class:`Terminated` (cleanup runs, exit 143), and
+    SIGUSR1 prints the Python stack of every thread to stderr and carries on (for a command that
+    seems stuck: ``kill -USR1 <pid>``)."""
+    import faulthandler
     import threading
 
     if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "SIGTERM"):
@@ -616,9 +622,17 @@ def _terminate_as_interrupt():
         raise Terminated()
 
     previous = signal.signal(signal.SIGTERM, handler)
+    dump = hasattr(signal, "SIGUSR1") and signal.getsignal(signal.SIGUSR1) == signal.SIG_DFL
+    if dump:
+        try:
+            faulthandler.register(signal.SIGUSR1, file=sys.stderr, all_threads=True)
+        except (AttributeError, ValueError, OSError):   # a stderr without a descriptor (captured)
+            dump = False
     try:
         yield
     finally:
+        if dump:
+            faulthandler.unregister(signal.SIGUSR1)
         signal.signal(signal.SIGTERM, previous)
 
 

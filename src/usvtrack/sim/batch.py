@@ -190,7 +190,7 @@ def _kernel(group: list[Prepared], loop: str | None, repeats: int = 1):
     steps = sum(p.n_steps for p in group) * max(1, repeats)
     if len(group) > 1 and special.use_lanes(loop, group[0], steps):
         fast = special.lanes(group[0])
-    elif special.use_specialised(loop, group[0], steps):
+    elif special.use_specialised(loop, group[0], steps, "run_batch"):
         fast = special.batched(group[0])
     else:
         return batch_kernel()

@@ -479,12 +479,15 @@ def lanes(p):
     return compiled(mod.run_lanes, _signature(B.BATCH_SIG), frozen=True)
 
 
-def is_cached(functions, struct) -> bool:
-    """Whether the specialised loop of these components is already compiled on this machine."""
+def is_cached(functions, struct, function: str = "run") -> bool:
+    """Whether ``function`` of the specialised loop of these components (``"run"``, a single run;
+    ``"run_batch"``, a batch) is already compiled on this machine: in this process, or in the disk
+    cache (where another process may have compiled one without the other)."""
     if _jit.DISABLED:
         return False
     name = f"usvtrack_loop_{key(functions, struct)}"
-    return name in _loaded or _on_disk(name, "run")
+    mod = _loaded.get(name)
+    return (mod is not None and bool(getattr(mod, function).overloads)) or _on_disk(name, function)
 
 
 def _on_disk(module: str, function: str) -> bool:
@@ -566,11 +569,13 @@ def use_lanes(loop: str | None, p, steps: int = 0) -> bool:
     return lanes_cached(p) or (lanes_pay(p) and steps >= AUTO_LANE_STEPS)
 
 
-def use_specialised(loop: str | None, p, steps: int) -> bool:
-    """Apply the loop policy to work of ``steps`` integration steps shaped like prepared run ``p``."""
+def use_specialised(loop: str | None, p, steps: int, function: str = "run") -> bool:
+    """Apply the loop policy to work of ``steps`` integration steps shaped like prepared run ``p``,
+    done by ``function`` of the specialised loop (``"run"`` or ``"run_batch"``: "auto" takes it
+    when that one is compiled, so a small batch never waits for a compile)."""
     loop = choice(loop)
     if _jit.DISABLED or loop == "generic":
         return False
     if loop in ("specialised", "lanes"):
         return True
-    return steps >= AUTO_STEPS or is_cached(p.functions, structure(p))
+    return steps >= AUTO_STEPS or is_cached(p.functions, structure(p), function)
