@@ -212,15 +212,21 @@ def stop(proc: subprocess.Popen, signum: int, timeout: float = 120.0) -> str:
         pytest.fail(f"no exit within {timeout:g} s of signal {signum}; where it was:\n{err[-6000:]}")
 
 
-@POSIX
-def test_sigusr1_prints_every_threads_stack_and_the_command_carries_on(tmp_path):
-    path = scenario_file(tmp_path, {"simulation.t_end": 1e5})      # 1e8 steps: minutes
-    out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "usvtrack", "run", str(path), "--out", str(out), "--no-log"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+def long_run(tmp_path: Path) -> subprocess.Popen:
+    """``usvtrack run`` of a run of minutes (1e8 steps, no log), once it is writing its outputs."""
+    path = scenario_file(tmp_path, {"simulation.t_end": 1e5})
+    proc = subprocess.Popen([sys.executable, "-m", "usvtrack", "run", str(path), "--out", str(tmp_path / "out"),
+                             "--no-log"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while not leftovers(tmp_path) and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
+    assert leftovers(tmp_path), "the run's temporary directory never appeared"
+    return proc
+
+
+@POSIX
+def test_sigusr1_prints_every_threads_stack_and_the_command_carries_on(tmp_path):
+    proc = long_run(tmp_path)
     proc.send_signal(signal.SIGUSR1)
     time.sleep(1.0)
     assert proc.poll() is None                                      # it carries on
@@ -231,14 +237,8 @@ def test_sigusr1_prints_every_threads_stack_and_the_command_carries_on(tmp_path)
 
 @POSIX
 def test_sigterm_cleans_up_and_exits_143(tmp_path):
-    path = scenario_file(tmp_path, {"simulation.t_end": 1e5})      # 1e8 steps: minutes
+    proc = long_run(tmp_path)
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "usvtrack", "run", str(path), "--out", str(out), "--no-log"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    while not leftovers(tmp_path) and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert leftovers(tmp_path), "the run's temporary directory never appeared"
     time.sleep(0.5)
     err = stop(proc, signal.SIGTERM)
     assert proc.returncode == 143, err
