@@ -179,7 +179,7 @@ def test_signals_with_constant_term_counts_are_the_general_ones(reference, distu
     from usvtrack.sim import special
 
     p = prepare(load_scenario({"reference": reference, "disturbance": disturbance, "controller": {"kind": "pd"}}))
-    counts = special.signal_counts(p.Q)
+    counts = signals.counts_of(p.Q)
     assert any(n for signal in counts for axis in signal for n in axis[1:])
     namespace = {"_signals": signals}
     exec(special._signals_source(counts), namespace)

@@ -100,6 +100,11 @@ def counts(packed: np.ndarray) -> tuple:
                  for row in np.asarray(packed, dtype=float))
 
 
+def counts_of(Q) -> tuple:
+    """:func:`counts` of each packed signal of a run's ``Q`` (reference, disturbance)."""
+    return tuple(counts(q) for q in Q)
+
+
 def is_zero(packed: np.ndarray) -> bool:
     """Whether a packed signal is identically zero (every row: no bias, rate, hyperbolic term,
     tangent heading, and every term's amplitude, height or slope zero)."""
