@@ -9,6 +9,7 @@ process (signals, a named pipe, a second process on a store). Disk-full cases us
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import hashlib
 import importlib
@@ -205,11 +206,18 @@ def stop(proc: subprocess.Popen, signum: int, timeout: float = 120.0) -> str:
     try:
         return proc.communicate(timeout=timeout)[1]
     except subprocess.TimeoutExpired:
+        masks = ""
+        for status in sorted(Path(f"/proc/{proc.pid}/task").glob("*/status")):   # signals per thread
+            with contextlib.suppress(OSError):
+                masks += status.parent.name + ": " + " ".join(
+                    line.strip() for line in status.read_text().splitlines() if line.startswith(("Sig", "Shd")))
+                masks += "\n"
         proc.send_signal(signal.SIGUSR1)
         time.sleep(3.0)
         proc.kill()
         err = proc.communicate()[1]
-        pytest.fail(f"no exit within {timeout:g} s of signal {signum}; where it was:\n{err[-6000:]}")
+        pytest.fail(f"no exit within {timeout:g} s of signal {signum}; its threads' signal masks:\n{masks}"
+                    f"where it was:\n{err[-6000:]}")
 
 
 def long_run(tmp_path: Path) -> subprocess.Popen:
@@ -611,6 +619,59 @@ def test_huge_n_starts_at_once_and_streams(tmp_path, capsys, monkeypatch):
     assert [r[0] for r in con.execute("SELECT idx FROM runs ORDER BY idx")] == list(range(8))
     con.close()
     assert not (tmp_path / "out" / ".runs.sqlite.lock").exists()
+
+
+@POSIX
+def test_a_sigterm_whose_exception_is_lost_still_stops_the_sweep(tmp_path, capsys, monkeypatch):
+    """Code that clears errors may lose the exception a signal raises; the request is kept, and
+    the next step of progress raises it again: exit 143, the recorded runs kept (a CI sweep once
+    carried on for minutes after SIGTERM)."""
+    import usvtrack.sweep.runner as runner
+
+    compute, lost = runner.compute_batch, []
+
+    def batch_that_loses_a_sigterm(spec, indices, threads=None):
+        records = compute(spec, indices, threads)
+        if indices[0] == 4:
+            try:
+                os.kill(os.getpid(), signal.SIGTERM)
+                for _ in range(10_000):
+                    pass
+            except BaseException as err:   # noqa: BLE001 - what the lossy code does
+                lost.append(type(err).__name__)
+        return records
+
+    monkeypatch.setattr(runner, "compute_batch", batch_that_loses_a_sigterm)
+    path = sweep_file(tmp_path, n=10**9)
+    code, out, err = cli(capsys, "sweep", path, "--out", tmp_path / "out", "--batch", "2", "--workers", "1", "-q")
+    assert lost == ["Terminated"]
+    assert code == 143 and "sweep interrupted: 6 of 1000000000 runs are recorded" in err, err
+    assert err.strip().endswith("usvtrack: terminated") and "Traceback" not in err
+    assert not (tmp_path / "out" / ".runs.sqlite.lock").exists()
+
+
+@POSIX
+@pytest.mark.parametrize("name, raised", [("SIGTERM", "Terminated"), ("SIGINT", "KeyboardInterrupt")])
+def test_a_stop_request_stays_until_the_command_ends_and_its_cleanup_is_left_alone(name, raised):
+    from usvtrack import interrupts
+
+    signum = getattr(signal, name)
+    if signum == signal.SIGINT and signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        pytest.skip("Ctrl-C is ignored here (a background job): the command keeps that")
+    interrupts.check()                                  # nothing requested: nothing raised
+    with interrupts.handled():
+        with pytest.raises(KeyboardInterrupt) as first:
+            os.kill(os.getpid(), signum)
+            for _ in range(10_000):
+                pass
+        with pytest.raises(KeyboardInterrupt) as again:  # lost or not, the request stays
+            interrupts.check()
+        assert type(first.value).__name__ == type(again.value).__name__ == raised
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            interrupts.check()                          # in the cleanup of a stop: nothing
+    interrupts.check()                                  # the command has ended: nothing
 
 
 @pytest.mark.parametrize("changes, needles", [

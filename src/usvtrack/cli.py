@@ -22,7 +22,7 @@ import traceback
 import warnings
 from pathlib import Path
 
-from . import __version__
+from . import __version__, interrupts
 from .errors import UsvtrackError, one_line
 
 EXIT_OK, EXIT_DIVERGED, EXIT_USAGE, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
@@ -51,10 +51,6 @@ ENVIRONMENT_ERRNOS = frozenset(getattr(errno, name) for name in (
 
 class CLIError(UsvtrackError):
     """A usage error detected by the CLI itself."""
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised like Ctrl-C so that temporary outputs are cleaned up."""
 
 
 def _formats(text: str) -> tuple[str, ...]:
@@ -538,7 +534,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return EXIT_USAGE
-    with _terminate_as_interrupt(), warnings.catch_warnings():
+    with interrupts.handled(), warnings.catch_warnings():
         # NumPy's overflow warnings on extreme inputs are not for the user's terminal: the results
         # say it (non-finite values, divergence)
         warnings.simplefilter("ignore", RuntimeWarning)
@@ -547,7 +543,7 @@ def main(argv: list[str] | None = None) -> int:
         except UsvtrackError as err:
             _error(str(err))
             return EXIT_USAGE
-        except Terminated:
+        except interrupts.Terminated:
             print("usvtrack: terminated", file=sys.stderr)
             return 128 + signal.SIGTERM
         except KeyboardInterrupt:
@@ -604,36 +600,6 @@ def _internal_error(args, err: BaseException) -> int:
         saved = f"the traceback could not be saved ({save_err.strerror}); rerun with --debug to see it"
     print(f"usvtrack: {one_line(what)}; {saved}; please report it", file=sys.stderr)
     return EXIT_INTERNAL
-
-
-@contextlib.contextmanager
-def _terminate_as_interrupt():
-    """While a command runs, SIGTERM raises :class:`Terminated` (cleanup runs, exit 143), and
-    SIGUSR1 prints the Python stack of every thread to stderr and carries on (for a command that
-    seems stuck: ``kill -USR1 <pid>``)."""
-    import faulthandler
-    import threading
-
-    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "SIGTERM"):
-        yield
-        return
-
-    def handler(signum, frame):
-        raise Terminated()
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    dump = hasattr(signal, "SIGUSR1") and signal.getsignal(signal.SIGUSR1) == signal.SIG_DFL
-    if dump:
-        try:
-            faulthandler.register(signal.SIGUSR1, file=sys.stderr, all_threads=True)
-        except (AttributeError, ValueError, OSError):   # a stderr without a descriptor (captured)
-            dump = False
-    try:
-        yield
-    finally:
-        if dump:
-            faulthandler.unregister(signal.SIGUSR1)
-        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+from . import interrupts
+
 
 class Progress:
     """A progress bar on stderr (tqdm) that appears only for work longer than a second."""
@@ -16,7 +18,10 @@ class Progress:
         self.done, self.unit = 0, unit
 
     def to(self, done: int, total: int | None = None):
-        """Show ``done`` units finished (the signature of ``simulate``'s progress callback)."""
+        """Show ``done`` units finished (the signature of ``simulate``'s progress callback); a
+        stop that a signal requested and that was lost is raised here
+        (:func:`usvtrack.interrupts.check`)."""
+        interrupts.check()
         self.bar.update(done - self.done)
         self.done = done
 
