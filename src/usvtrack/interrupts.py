@@ -5,9 +5,10 @@ While a command of the command line runs (:func:`handled`), SIGTERM raises :clas
 runs as for any exception. Python raises a signal's exception at whatever line the main thread is
 running, and code that clears errors on its way can lose it (a CI sweep once carried on for
 minutes after SIGTERM with nothing on stderr; where its stop went is not known). So the handler
-also records the request, and :func:`check`, called at every step of progress (:class:`usvtrack.progress.Progress`),
-raises it again until the command has stopped. SIGUSR1 prints every thread's Python stack to
-stderr and the command carries on (``kill -USR1 <pid>``: where a command that seems stuck is).
+also records the request, and :func:`check`, called at every step of progress
+(:class:`usvtrack.progress.Progress`), raises it again until the command has stopped. SIGUSR1
+prints every thread's Python stack to stderr and the command carries on (``kill -USR1 <pid>``:
+where a command that seems stuck is).
 """
 
 from __future__ import annotations

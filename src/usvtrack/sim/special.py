@@ -107,11 +107,11 @@ STRUCTURAL = ("I_NZC", "I_NZO", "I_NXA", "I_NCMD", "I_NAUX", "I_THETA", "I_SAMPL
 def structure(p) -> tuple:
     """What a specialised loop is compiled for besides its kernels, from prepared run ``p``: the
     structural entries of ``I``, the Butcher tableau ``(AB, c)``, the term counts of the reference
-    and the disturbance (:func:`usvtrack.signals.counts_of`) and the sizes of the parameter vectors ``P`` and of
-    the metrics accumulator (:func:`_on_stack`). A loop whose law acts at every step (the ideal
-    loop; ``I_M = 1``) has that as a constant too: its control instant is then unconditional, so
-    LLVM shares what the law and Runge–Kutta stage 0 both compute at the state (the sine and
-    cosine of the heading, the model terms)."""
+    and the disturbance (:func:`usvtrack.signals.counts_of`) and the sizes of the parameter
+    vectors ``P`` and of the metrics accumulator (:func:`_on_stack`). A loop whose law acts at
+    every step (the ideal loop; ``I_M = 1``) has that as a constant too: its control instant is
+    then unconditional, so LLVM shares what the law and Runge–Kutta stage 0 both compute at the
+    state (the sine and cosine of the heading, the model terms)."""
     AB, c = p.tableau
     every_step = (("I_M", 1),) if p.I[K.I_M] == 1 else ()     # the law at every step: see below
     return (tuple((name, int(p.I[getattr(K, name)])) for name in STRUCTURAL) + every_step,
