@@ -150,7 +150,8 @@ def test_the_specialised_loop_is_bit_identical_on_a_real_boat():
 def test_auto_takes_the_specialised_batch_only_once_the_batch_is_compiled(monkeypatch):
     """Another process may have compiled a structure's single-run loop and not its batch kernel:
     "auto" then takes the specialised loop for single runs only, so a small batch (a sweep's) does
-    not stop for a compile of the batch kernel (this stalled a CI sweep)."""
+    not stop for a compile of the batch kernel (measured: a sweep's first rows after 10.7 s
+    instead of about 1 s)."""
     from usvtrack.sim import special
 
     p = prepare(load_scenario(scenario_dict("line", "pd", "none", t_end=0.01, dt=1e-3)))

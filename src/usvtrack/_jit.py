@@ -145,7 +145,10 @@ def scalar_kernel(fn):
     :data:`JIT_OPTIONS`, inlined by LLVM when its callers are optimised rather than by Numba. With
     no arrays there is no reference counting to save, and Numba's IR inlining would copy and
     re-type it at every call site (measured for :func:`usvtrack.trig.sincos`: the first compile of
-    the general loop 90 s -> 127 s, the lanes 66 s -> 92 s; the loop runs as fast either way)."""
+    the general loop 90 s -> 127 s, the lanes 66 s -> 92 s; the loop runs as fast either way).
+    LLVM may leave some calls (21 of ``sincos`` in the PTC-FTTCS + PTC-SMO lane block, which keep
+    its stage loop scalar); forcing them inline made those lanes slower (architecture.md, "Sine,
+    cosine and tanh")."""
     return numba.njit(**JIT_OPTIONS)(fn)
 
 

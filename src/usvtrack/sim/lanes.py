@@ -22,9 +22,10 @@ metrics no longer accumulate, while the other lanes go on. Past the end of the b
 is repeated in the spare lanes and its copies are discarded.
 
 Which runs: asked for with ``loop="lanes"`` (measured: about 3x the specialised scalar batch for
-PD; 1.4-1.8x for PTC-FTTCS + PTC-SMO, whose loops stay scalar: its law calls libm's ``pow``;
-a compile of 1-6 minutes), or with ``"auto"`` once compiled or where the work pays for
-the compile (:func:`usvtrack.sim.special.use_lanes`, :func:`usvtrack.sim.special.lanes_pay`);
+PD; 1.4-1.8x for PTC-FTTCS + PTC-SMO, whose loops stay scalar: its law calls libm's ``pow`` and
+LLVM leaves calls of ``trig.sincos`` in its stage loop; a compile of 1-6 minutes), or with
+``"auto"`` once compiled or where the work pays for the compile
+(:func:`usvtrack.sim.special.use_lanes`, :func:`usvtrack.sim.special.lanes_pay`);
 the continuous loop only (the paper's ideal timing: no ``rate``, ``delay`` or sensors, so the law
 acts at every step) without the environment (:func:`eligible`); the sampled loop keeps the scalar
 batch. ``lane_stage``, ``sample``, ``lane_block`` and ``run_lanes`` are templates:

@@ -544,8 +544,9 @@ def lanes_pay(p) -> bool:
     run ``p`` (:data:`AUTO_LANE_STEPS`): when the stage derivatives are the plant's and the
     actuators' alone (no controller or observer state), which is plain arithmetic and vectorises
     whole (PD: about 3x the scalar batch). With controller or observer states the lanes' loops
-    stayed scalar where measured (PTC-FTTCS + PTC-SMO, whose law calls libm's ``pow``): 1.4-1.8x
-    the scalar batch for a compile of about 6 minutes, and other laws were not measured
+    stayed scalar where measured (PTC-FTTCS + PTC-SMO: its law calls libm's ``pow``, and LLVM
+    leaves calls of ``trig.sincos`` in its stage loop): 1.4-1.8x the scalar batch for a compile of
+    about 6 minutes, and other laws were not measured
     (architecture.md, performance note 15); "auto" takes such lanes only once they are compiled."""
     return int(p.I[K.I_NZC]) == 0 and int(p.I[K.I_NZO]) == 0
 
