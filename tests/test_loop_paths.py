@@ -80,14 +80,17 @@ def _check_reference(x, bound):
     return K.OK, -1
 
 
-entries = st.one_of(st.floats(-1e12, 1e12), st.sampled_from([math.nan, math.inf, -math.inf, 1e9, -1e9]))
+entries = st.one_of(st.floats(-1e12, 1e12), st.sampled_from([math.nan, math.inf, -math.inf, 1e9, -1e9,
+                                                              K.FLOAT_MAX, -K.FLOAT_MAX]))
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.lists(entries, min_size=0, max_size=9), st.sampled_from([1e9, 1.0, math.inf]))
+@given(st.lists(entries, min_size=0, max_size=9), st.sampled_from([1e9, 1.0, K.FLOAT_MAX, math.inf]))
 def test_divergence_check_finds_the_first_bad_entry(values, bound):
     x = np.array(values, dtype=float)
-    assert tuple(K.check(x, bound)) == _check_reference(values, bound)
+    expected = _check_reference(values, bound)
+    assert tuple(K.check(x, bound)) == expected
+    assert K.within(x, bound) == (expected[0] == K.OK)      # the one-comparison test agrees
 
 
 def test_step_batch_with_reused_work_arrays_equals_simulate():

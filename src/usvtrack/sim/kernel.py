@@ -62,6 +62,8 @@ I_LOG_CMD = 17     # 1: log the actuator commands
 I_EXT = 18         # 1: add the external tau S[ext] to the law's command (RL actions, residuals)
 I_DIST = 19        # 1: the disturbance d(t) is not identically zero (else it is never evaluated)
 I_SIZE = 20
+#: The largest finite double (the guard's bound is clipped to it: :func:`within`).
+FLOAT_MAX = float(np.finfo(np.float64).max)
 
 # -- indices into the state tuple S, the parameter tuple P and the signal tuple Q --------------
 #: S: continuous states xp (6), xa, z, zo; the values held since the last control instant: x^
@@ -181,11 +183,12 @@ def combine(x, K, AB, i, n, h, out):
 @kernel
 def within(x, bound):
     """Whether every entry of ``x`` is finite and within ``bound`` in magnitude (one branch-free
-    pass)."""
+    pass, one comparison per entry: with the bound at most the largest finite double, ``|x| <= b``
+    is False for NaN, ±inf and out of bounds alike; an infinite ``max_state`` means no bound)."""
+    b = min(bound, FLOAT_MAX)                      # loop-invariant: computed once per run
     fine = True
     for j in range(x.shape[0]):
-        a = abs(x[j])
-        fine &= (a <= bound) & (a < math.inf)     # False for NaN, ±inf and out of bounds
+        fine &= abs(x[j]) <= b
     return fine
 
 
