@@ -7,8 +7,10 @@ RK4, dt = 1e-4) — prints the steps/s of
   (every kernel inlined, :mod:`usvtrack.sim.special`),
 * a hand-written, fully specialised Numba loop of the same closed loop (``hand_loops.py``: the
   practical limit), accumulating the simulator's metrics at every step (checked here to compute
-  the same trajectory and the same metrics), and its lean variant (sum of e², max |e| and effort
-  only, the yardstick of earlier rounds),
+  the same trajectory and the same metrics), the same loop with its numbers (vessel, gains,
+  reference, disturbance, metrics' thresholds) as an array argument instead of compiled-in
+  constants (``*_valued``: how usvtrack's loops take their parameters; checked bit-identical), and
+  its lean variant (sum of e², max |e| and effort only, the yardstick of earlier rounds),
 * a plain Python + NumPy loop of the same equations (``tests/naive.py``),
 
 and the ratios; then batch throughput (run-steps/s) of usvtrack's specialised scalar batch and of
@@ -70,13 +72,15 @@ def scenarios(t_end: float):
 
 
 def hand_pd(eta0, n, loop=hand_loops.pd_line_full):
-    return loop(*eta0, 0.0, 0.0, 0.0, DT, n)
+    """A hand PD loop from the pose ``eta0`` (its numbers as the argument the ``*_valued`` loops
+    read and the others ignore)."""
+    return loop(*eta0, 0.0, 0.0, 0.0, DT, n, hand_loops.NUMBERS_ARRAY)
 
 
 def hand_ptc(eta0, n, loop=hand_loops.ptc_line_tv1_full):
     s0 = np.zeros(12)
     s0[:3] = eta0
-    return loop(s0, DT, n)
+    return loop(s0, DT, n, hand_loops.NUMBERS_ARRAY)
 
 
 def _pd_batch(loop, width):
@@ -181,23 +185,31 @@ def main():
     pd, ptc = scenarios(t_end)
     eta0 = (0.5, -0.3, 0.2)
     print(f"usvtrack {ut.__version__}, {os.cpu_count()} cores; {n:,} steps per run, RK4, dt = {DT:g}\n")
-    header = (f"{'closed loop':30s} {'general':>11s} {'special.':>11s} {'hand':>11s} {'lean hand':>11s}"
-              f" {'plain':>9s} {'spec/hand':>9s} {'spec/lean':>9s} {'gen/hand':>9s} {'spec/plain':>10s}")
+    header = (f"{'closed loop':30s} {'general':>11s} {'special.':>11s} {'hand':>11s} {'hand args':>11s}"
+              f" {'lean hand':>11s} {'plain':>9s} {'spec/hand':>9s} {'spec/args':>9s} {'args/hand':>9s}"
+              f" {'spec/lean':>9s} {'gen/hand':>9s} {'spec/plain':>10s}")
     print(header)
-    rows = (("PD, line", pd, hand_pd, hand_loops.pd_line, 6, "pd", "none"),
-            ("PTC-FTTCS + PTC-SMO, line+tv1", ptc, hand_ptc, hand_loops.ptc_line_tv1, 12, "ptc", "tv1"))
-    for name, sc, hand, lean, states, law, dist in rows:
+    rows = (("PD, line", pd, hand_pd, hand_loops.pd_line, hand_loops.pd_line_full_valued, 6, "pd", "none"),
+            ("PTC-FTTCS + PTC-SMO, line+tv1", ptc, hand_ptc, hand_loops.ptc_line_tv1,
+             hand_loops.ptc_line_tv1_full_valued, 12, "ptc", "tv1"))
+    for name, sc, hand, lean, valued, states, law, dist in rows:
         sc = sc.updated({"initial.eta": list(eta0)})
         check_same(sc, hand, eta0, 60_000, states)
+        if not np.array_equal(hand(eta0, 20_000), hand(eta0, 20_000, valued), equal_nan=True):
+            raise SystemExit("the hand loop with its numbers as arguments differs from the one with them"
+                             " compiled in")
         gen = best_rate(lambda: ut.simulate(sc, loop="generic"), n, repeat)
         spec = best_rate(lambda: ut.simulate(sc, loop="specialised"), n, repeat)
         hnd = best_rate(lambda: hand(eta0, n), n, repeat)
+        args_ = best_rate(lambda: hand(eta0, n, valued), n, repeat)
         lhnd = best_rate(lambda: hand(eta0, n, lean), n, repeat)
         plain = naive.steps_per_second(law, "line", dist, dt=DT, n_steps=plain_steps, repeat=repeat)
-        print(f"{name:30s} {gen:>11,.0f} {spec:>11,.0f} {hnd:>11,.0f} {lhnd:>11,.0f} {plain:>9,.0f}"
-              f" {spec / hnd:>9.2f} {spec / lhnd:>9.2f} {gen / hnd:>9.2f} {spec / plain:>9,.0f}x")
-    print("hand: the simulator's metrics at every step (as usvtrack, checked equal); lean hand: sum of e²,"
-          " max |e| and effort only")
+        print(f"{name:30s} {gen:>11,.0f} {spec:>11,.0f} {hnd:>11,.0f} {args_:>11,.0f} {lhnd:>11,.0f}"
+              f" {plain:>9,.0f} {spec / hnd:>9.2f} {spec / args_:>9.2f} {args_ / hnd:>9.2f} {spec / lhnd:>9.2f}"
+              f" {gen / hnd:>9.2f} {spec / plain:>9,.0f}x")
+    print("hand: the simulator's metrics at every step (as usvtrack, checked equal); hand args: the same loop"
+          " with its numbers read from an array argument (bit-identical); lean hand: sum of e², max |e| and"
+          " effort only")
     threads = os.cpu_count() or 1
     runs = 8 * threads
     rng = np.random.default_rng(0)

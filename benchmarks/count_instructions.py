@@ -5,7 +5,9 @@ executes does not. This counts them with valgrind's callgrind for
 
 * usvtrack's specialised loop (``loop="specialised"``) of the PD or the PTC-FTTCS + PTC-SMO closed
   loop of ``bench_closed_loop.py``,
-* the hand loops of the same closed loop (``hand_loops.py``): with the simulator's metrics, and lean,
+* the hand loops of the same closed loop (``hand_loops.py``): with the simulator's metrics (its
+  numbers compiled in, and ``*_valued``: read from an array argument, as usvtrack takes its
+  parameters), and lean,
 
 and prints the instructions per integration step executed in compiled code (the difference of
 two runs of different lengths; libm's own instructions are not counted) and, per compiled
@@ -51,8 +53,8 @@ else:
     hand(eta0, steps, loop)
 """
 
-SUBJECTS = {"pd": ("usvtrack", "pd_line_full", "pd_line"),
-            "ptc": ("usvtrack", "ptc_line_tv1_full", "ptc_line_tv1")}
+SUBJECTS = {"pd": ("usvtrack", "pd_line_full", "pd_line_full_valued", "pd_line"),
+            "ptc": ("usvtrack", "ptc_line_tv1_full", "ptc_line_tv1_full_valued", "ptc_line_tv1")}
 
 
 def self_costs(path: str) -> dict[str, int]:
@@ -125,7 +127,8 @@ def main():
         totals[subject], functions = count(args.law, subject, args.steps, env)
         print(f"{subject:20s} {totals[subject]:8.0f}   (per function: " + ", ".join(f"{v:.0f}" for v in functions) + ")")
     hand = totals[SUBJECTS[args.law][1]]
-    print(f"usvtrack / hand (simulator's metrics): {totals['usvtrack'] / hand:.2f}")
+    print(f"usvtrack / hand (simulator's metrics): {totals['usvtrack'] / hand:.2f}; usvtrack / hand with its"
+          f" numbers as arguments: {totals['usvtrack'] / totals[SUBJECTS[args.law][2]]:.2f}")
     shutil.rmtree(cache, ignore_errors=True)
 
 

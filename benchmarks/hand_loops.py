@@ -8,6 +8,13 @@ no branches on options, no function pointers:
 * :func:`ptc_line_tv1`: PTC-FTTCS (E34–E38, paper options: ρ switch, E35 derivative, Θ̂
   compensation) with PTC-SMO (E28 tanh form, E29 gains, paper third term) on the line with tv1.
 
+Every number of a loop (the vessel, the gains, the reference, the disturbance, the metrics' window
+and thresholds) comes from a named tuple ``c`` (:class:`Numbers`). The loops take their numbers
+either from the literal :data:`NUMBERS`, which Numba folds into the code (the fully specialised
+limit: zeros, ones and products of constants vanish), or, in their ``*_valued`` variant, from an
+array argument, read once per call: the same code specialised on the kinds but not on the values,
+as usvtrack's loops are (its parameters are arguments, never compiled in).
+
 Each in two bookkeepings: ``*_full`` accumulates every run metric the simulator accumulates
 (``usvtrack.metrics.accumulate``: settling, windowed RMS and max, peaks, effort, total variation,
 energy, IAE, ITAE, and with the observer Θ (E25) and its error at every step): the same outputs,
@@ -21,9 +28,11 @@ states and metrics agree to ~1e-9), so the speed ratio compares the same computa
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit
+from numba.np.unsafe.ndarray import to_fixed_tuple
 
 from usvtrack._jit import wide_vectors
 from usvtrack.trig import cos, sincos, tanh
@@ -31,34 +40,61 @@ from usvtrack.trig import cos, sincos, tanh
 # Cybership II, paper_table2 (SPEC §2.2), derived M (E6/E7)
 M11, M22, M23, M33 = 25.8, 33.8, 1.0948, 2.76
 _DET = M22 * M33 - M23 * M23
-I11, I22, I23, I33 = 1 / M11, M33 / _DET, -M23 / _DET, M22 / _DET
-XU, XUU, XUUU = -0.7225, -1.3274, -5.8664
-YV, YVV, YRV, YR, YVR, YRR = -0.8612, -36.2823, -0.805, 0.1079, -0.845, -3.45
-NV, NVV, NRV, NR, NVR, NRR = 0.1052, 5.0437, 0.13, -1.9, 0.08, -0.75
 SPEED = 0.05 * math.pi
+#: The numbers of the loops: Cybership II (M, M^-1, the damping of E8), the PD gains, the line
+#: (x_d = VX t, y_d = VY t, psi_d = P0 + VP t), PTC-FTTCS (Table 3) and PTC-SMO (E29),
+#: tv1 (E15) and the metrics' window and thresholds.
+Numbers = namedtuple("Numbers", (
+    "M11 M22 M23 M33 I11 I22 I23 I33 XU XUU XUUU YV YVV YRV YR YVR YRR NV NVV NRV NR NVR NRR "
+    "KP1 KP2 KP3 KD1 KD2 KD3 VX VY P0 VP "
+    "TD2 RHO_SW XI_B XI_D DELTA_RHO A1 A2 A3SQ BETA1 BETA2 DX0 DX1 DY1 DP0 DP1 W_TV W_P "
+    "T_AFTER EPS1 EPS2 EPS3 OBS1 OBS2"))
+NUMBERS = Numbers(
+    M11, M22, M23, M33, 1 / M11, M33 / _DET, -M23 / _DET, M22 / _DET,
+    -0.7225, -1.3274, -5.8664, -0.8612, -36.2823, -0.805, 0.1079, -0.845, -3.45,
+    0.1052, 5.0437, 0.13, -1.9, 0.08, -0.75,
+    1.0, 1.0, 1.0, 2.0, 2.0, 2.0, SPEED, SPEED, 2.0, 0.2,
+    0.05, 1.0, 0.06, 0.06, 1e-3, 16.0, 2.0, 13.8 ** 2, 1200.0, 5.870,
+    -2.0, 24.0, 20.0, -2.0, 3.0, 0.1 * math.pi, 0.3 * math.pi,
+    5.0, 0.1, 0.01, 0.001, 1.0, 0.1)
+#: :data:`NUMBERS` as the array the ``*_valued`` loops take.
+NUMBERS_ARRAY = np.array(NUMBERS, dtype=float)
+_N_NUMBERS = len(NUMBERS)
 
 
 @njit(inline="always")
-def hydro(u, v, r):
-    c13 = -M22 * v - M23 * r
-    c23 = M11 * u
+def literal(given):
+    """The loop's numbers compiled in (``given`` is ignored)."""
+    return NUMBERS
+
+
+@njit(inline="always")
+def valued(given):
+    """The loop's numbers read from the array ``given`` (:data:`NUMBERS_ARRAY`'s layout)."""
+    return Numbers(*to_fixed_tuple(given, _N_NUMBERS))
+
+
+@njit(inline="always")
+def hydro(u, v, r, c):
+    c13 = -c.M22 * v - c.M23 * r
+    c23 = c.M11 * u
     au, av, ar = abs(u), abs(v), abs(r)
-    d11 = -XU - XUU * au - XUUU * u * u
-    d22 = -YV - YVV * av - YRV * ar
-    d23 = -YR - YVR * av - YRR * ar
-    d32 = -NV - NVV * av - NRV * ar
-    d33 = -NR - NVR * av - NRR * ar
+    d11 = -c.XU - c.XUU * au - c.XUUU * u * u
+    d22 = -c.YV - c.YVV * av - c.YRV * ar
+    d23 = -c.YR - c.YVR * av - c.YRR * ar
+    d32 = -c.NV - c.NVV * av - c.NRV * ar
+    d33 = -c.NR - c.NVR * av - c.NRR * ar
     return (c13 * r + d11 * u, c23 * r + d22 * v + d23 * r, -c13 * u - c23 * v + d32 * v + d33 * r)
 
 
 @njit(inline="always")
-def plant(psi, u, v, r, X, Y, N, dx, dy, dpsi):
+def plant(psi, u, v, r, X, Y, N, dx, dy, dpsi, c):
     """eta_dot and nu_dot of E4/E5 with the earth-frame disturbance (dx, dy, dpsi) of E10."""
     sp, cp = sincos(psi)
-    n1, n2, n3 = hydro(u, v, r)
-    a1 = I11 * (X - n1)
-    a2 = I22 * (Y - n2) + I23 * (N - n3)
-    a3 = I23 * (Y - n2) + I33 * (N - n3)
+    n1, n2, n3 = hydro(u, v, r, c)
+    a1 = c.I11 * (X - n1)
+    a2 = c.I22 * (Y - n2) + c.I23 * (N - n3)
+    a3 = c.I23 * (Y - n2) + c.I33 * (N - n3)
     return (cp * u - sp * v, sp * u + cp * v, r,
             a1 + cp * dx + sp * dy, a2 - sp * dx + cp * dy, a3 + dpsi)
 
@@ -66,13 +102,12 @@ def plant(psi, u, v, r, X, Y, N, dx, dy, dpsi):
 # -- run metrics -----------------------------------------------------------------------------
 #
 # Two bookkeepings with one interface, ``step(m, k, t, h, e1, e2, e3, X, Y, N, u, v, r, obs_err,
-# applied)`` on a tuple ``m`` of scalars: ``lean`` (sum of e², max |e|, effort over the applied
+# applied, c)`` on a tuple ``m`` of scalars: ``lean`` (sum of e², max |e|, effort over the applied
 # steps) and ``full``: what the simulator accumulates (``usvtrack.metrics.accumulate``), specialised
-# for this file's configuration (window from T_AFTER, settling and observer thresholds below, ideal
-# actuators: tau_c = tau, never saturated), including the final sample (``applied`` False).
+# for this file's configuration (window from c.T_AFTER, settling and observer thresholds of
+# :data:`NUMBERS`, ideal actuators: tau_c = tau, never saturated), including the final sample
+# (``applied`` False).
 
-T_AFTER = 5.0
-EPS1, EPS2, EPS3, OBS1, OBS2 = 0.1, 0.01, 0.001, 1.0, 0.1
 nan = math.nan
 LEAN0 = (0.0, 0.0, 0.0)
 #: settle (3), observer settle (2), samples after T_AFTER, sum e² (3), max |e| (3), observer max,
@@ -86,7 +121,7 @@ FULL_NAMES = ("settle1", "settle2", "settle3", "obs_settle1", "obs_settle2", "n_
 
 
 @njit(inline="always")
-def lean(m, k, t, h, e1, e2, e3, X, Y, N, u, v, r, obs_err, applied):
+def lean(m, k, t, h, e1, e2, e3, X, Y, N, u, v, r, obs_err, applied, c):
     if not applied:
         return m
     se, me, eff = m
@@ -95,15 +130,15 @@ def lean(m, k, t, h, e1, e2, e3, X, Y, N, u, v, r, obs_err, applied):
 
 
 @njit(inline="always")
-def full(m, k, t, h, e1, e2, e3, X, Y, N, u, v, r, obs_err, applied):
+def full(m, k, t, h, e1, e2, e3, X, Y, N, u, v, r, obs_err, applied, c):
     (s1, s2, s3, o1, o2, na, q1, q2, q3, x1, x2, x3, om, eff, p1, p2, p3, a1, a2, a3,
      v1, v2, v3, t1, t2, t3, en, i1, i2, i3, j1, j2, j3) = m
     b1, b2, b3 = abs(e1), abs(e2), abs(e3)
     emax = max(b1, b2, b3)
-    s1, s2, s3 = (t if emax >= EPS1 else s1), (t if emax >= EPS2 else s2), (t if emax >= EPS3 else s3)
+    s1, s2, s3 = (t if emax >= c.EPS1 else s1), (t if emax >= c.EPS2 else s2), (t if emax >= c.EPS3 else s3)
     if obs_err >= 0.0:
-        o1, o2 = (t if obs_err >= OBS1 else o1), (t if obs_err >= OBS2 else o2)
-    late = t >= T_AFTER
+        o1, o2 = (t if obs_err >= c.OBS1 else o1), (t if obs_err >= c.OBS2 else o2)
+    late = t >= c.T_AFTER
     if late:
         na += 1.0
         q1, q2, q3 = q1 + e1 * e1, q2 + e2 * e2, q3 + e3 * e3
@@ -138,34 +173,35 @@ def packed(states, m):
     return out
 
 
-def _pd(metrics, m0):
+def _pd(metrics, m0, numbers):
     @njit(cache=True)
-    def pd_line(x0, y0, psi0, u0, v0, r0, h, n):
+    def pd_line(x0, y0, psi0, u0, v0, r0, h, n, given=None):
         """n RK4 steps of the PD closed loop; returns the final state and the metrics."""
+        c = numbers(given)
         x, y, psi, u, v, r = x0, y0, psi0, u0, v0, r0
         m = m0
         for k in range(n + 1):
             t = k * h
-            xd, yd, pd = SPEED * t, SPEED * t, 0.2 * t + 2.0
+            xd, yd, pd = c.VX * t, c.VY * t, c.P0 + c.VP * t
             sp, cp = sincos(psi)
             ex, ey, ep = x - xd, y - yd, psi - pd
             dx_, dy_ = cp * u - sp * v, sp * u + cp * v
-            edx, edy, edp = dx_ - SPEED, dy_ - SPEED, r - 0.2
-            a1, a2, a3 = -2.0 * edx - ex, -2.0 * edy - ey, -2.0 * edp - ep
+            edx, edy, edp = dx_ - c.VX, dy_ - c.VY, r - c.VP
+            a1, a2, a3 = -c.KD1 * edx - c.KP1 * ex, -c.KD2 * edy - c.KP2 * ey, -c.KD3 * edp - c.KP3 * ep
             b1, b2 = a1 + r * dy_, a2 - r * dx_              # a - S(r) eta_dot
             q1, q2, q3 = cp * b1 + sp * b2, -sp * b1 + cp * b2, a3
-            n1, n2, n3 = hydro(u, v, r)
-            X, Y, N = n1 + M11 * q1, n2 + M22 * q2 + M23 * q3, n3 + M23 * q2 + M33 * q3
-            m = metrics(m, k, t, h, ex, ey, ep, X, Y, N, u, v, r, -1.0, k < n)
+            n1, n2, n3 = hydro(u, v, r, c)
+            X, Y, N = n1 + c.M11 * q1, n2 + c.M22 * q2 + c.M23 * q3, n3 + c.M23 * q2 + c.M33 * q3
+            m = metrics(m, k, t, h, ex, ey, ep, X, Y, N, u, v, r, -1.0, k < n, c)
             if k == n:
                 break
-            k1 = plant(psi, u, v, r, X, Y, N, 0.0, 0.0, 0.0)
+            k1 = plant(psi, u, v, r, X, Y, N, 0.0, 0.0, 0.0, c)
             k2 = plant(psi + 0.5 * h * k1[2], u + 0.5 * h * k1[3], v + 0.5 * h * k1[4],
-                       r + 0.5 * h * k1[5], X, Y, N, 0.0, 0.0, 0.0)
+                       r + 0.5 * h * k1[5], X, Y, N, 0.0, 0.0, 0.0, c)
             k3 = plant(psi + 0.5 * h * k2[2], u + 0.5 * h * k2[3], v + 0.5 * h * k2[4],
-                       r + 0.5 * h * k2[5], X, Y, N, 0.0, 0.0, 0.0)
+                       r + 0.5 * h * k2[5], X, Y, N, 0.0, 0.0, 0.0, c)
             k4 = plant(psi + h * k3[2], u + h * k3[3], v + h * k3[4], r + h * k3[5], X, Y, N,
-                       0.0, 0.0, 0.0)
+                       0.0, 0.0, 0.0, c)
             x += h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
             y += h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
             psi += h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
@@ -176,33 +212,33 @@ def _pd(metrics, m0):
     return pd_line
 
 
-#: the PD loop with (sum e², max |e|, effort) and with the simulator's metrics (FULL_NAMES)
-pd_line = _pd(lean, LEAN0)
-pd_line_full = _pd(full, FULL0)
+#: the PD loop with (sum e², max |e|, effort) and with the simulator's metrics (FULL_NAMES); the
+#: latter with its numbers as an argument (``given``: :data:`NUMBERS_ARRAY`)
+pd_line = _pd(lean, LEAN0, literal)
+pd_line_full = _pd(full, FULL0, literal)
+pd_line_full_valued = _pd(full, FULL0, valued)
 
 
-# PTC-FTTCS (Table 3 defaults) and PTC-SMO (E29 gains)
-TD2, XI_B, XI_D, DELTA_RHO = 0.05, 0.06, 0.06, 1e-3
-A1, A2, A3SQ, BETA1, BETA2 = 16.0, 2.0, 13.8 ** 2, 1200.0, 5.870
-W_TV = 0.1 * math.pi
-
-
-@njit(inline="always")
-def sat(s):
-    return 1.0 if s > XI_B else (-1.0 if s < -XI_B else s / XI_B)
+# PTC-FTTCS (Table 3 defaults, ρ = 1/2 and the switch to c.RHO_SW = 1: the code of those exponents)
+# and PTC-SMO (E29 gains)
 
 
 @njit(inline="always")
-def ptc_axis(e1, e2, dd_ref, theta_hat):
+def sat(s, c):
+    return 1.0 if s > c.XI_B else (-1.0 if s < -c.XI_B else s / c.XI_B)
+
+
+@njit(inline="always")
+def ptc_axis(e1, e2, dd_ref, theta_hat, c):
     """w of E37 for one axis (E34, E35, E38)."""
     rho = 0.5
-    k = math.pi / (2.0 * TD2 * rho)
+    k = math.pi / (2.0 * c.TD2 * rho)
     a = abs(e1)
-    s = e2 + k * (math.sqrt(a) + a * math.sqrt(a)) * sat(e1)
-    if s != 0.0 and a < DELTA_RHO:
+    s = e2 + k * (math.sqrt(a) + a * math.sqrt(a)) * sat(e1, c)
+    if s != 0.0 and a < c.DELTA_RHO:
         rho = 1.0
-        k = math.pi / (2.0 * TD2)
-        s = e2 + k * (1.0 + a * a) * sat(e1)
+        k = math.pi / (2.0 * c.TD2 * c.RHO_SW)
+        s = e2 + k * (1.0 + a * a) * sat(e1, c)
     if rho == 0.5:
         g = 0.5 / math.sqrt(max(a, 1e-12)) + 1.5 * math.sqrt(a)
         sa = abs(s)
@@ -211,71 +247,73 @@ def ptc_axis(e1, e2, dd_ref, theta_hat):
         g = 2.0 * a
         sa = abs(s)
         mag = 1.0 + sa * sa
-    ss = sat(s)
-    return dd_ref - theta_hat - k * g * e2 - k * mag * ss - XI_D * ss
+    ss = sat(s, c)
+    return dd_ref - theta_hat - k * g * e2 - k * mag * ss - c.XI_D * ss
 
 
 @njit(inline="always")
-def smo_axis(e, bt, theta_hat):
+def smo_axis(e, bt, theta_hat, c):
     """(x2_hat_dot, theta_hat_dot) of E28 for one axis."""
     ae = abs(e)
     rt = math.sqrt(ae)
-    th = tanh(BETA2 * e)
-    return (bt + theta_hat + A1 * (rt + A3SQ * ae * rt) * th,
-            A2 * (BETA1 * th + 4.0 * A3SQ * e + 3.0 * A3SQ * BETA1 * ae * rt * th))
+    th = tanh(c.BETA2 * e)
+    return (bt + theta_hat + c.A1 * (rt + c.A3SQ * ae * rt) * th,
+            c.A2 * (c.BETA1 * th + 4.0 * c.A3SQ * e + 3.0 * c.A3SQ * c.BETA1 * ae * rt * th))
 
 
 @njit(inline="always")
-def ptc_rhs(t, psi, u, v, r, o1, o2, o3, o4, o5, o6, X, Y, N):
+def ptc_rhs(t, psi, u, v, r, o1, o2, o3, o4, o5, o6, X, Y, N, c):
     """Plant (with tv1, E15) and observer derivatives at time t."""
-    c = cos(W_TV * t)
-    dx, dy, dpsi = 24.0 * c - 2.0, 20.0 * c, 3.0 * cos(0.3 * math.pi * t) - 2.0
-    p = plant(psi, u, v, r, X, Y, N, dx, dy, dpsi)
+    cw = cos(c.W_TV * t)
+    dx, dy, dpsi = c.DX1 * cw + c.DX0, c.DY1 * cw, c.DP1 * cos(c.W_P * t) + c.DP0
+    p = plant(psi, u, v, r, X, Y, N, dx, dy, dpsi, c)
     sp, cp = sincos(psi)
-    m1, m2, m3 = I11 * X, I22 * Y + I23 * N, I23 * Y + I33 * N     # B tau = R M^-1 tau
+    m1, m2, m3 = c.I11 * X, c.I22 * Y + c.I23 * N, c.I23 * Y + c.I33 * N     # B tau = R M^-1 tau
     b1, b2, b3 = cp * m1 - sp * m2, sp * m1 + cp * m2, m3
-    q1 = smo_axis(p[0] - o1, b1, o4)
-    q2 = smo_axis(p[1] - o2, b2, o5)
-    q3 = smo_axis(p[2] - o3, b3, o6)
+    q1 = smo_axis(p[0] - o1, b1, o4, c)
+    q2 = smo_axis(p[1] - o2, b2, o5, c)
+    q3 = smo_axis(p[2] - o3, b3, o6, c)
     return p, (q1[0], q2[0], q3[0], q1[1], q2[1], q3[1])
 
 
-def _ptc(metrics, m0):
+def _ptc(metrics, m0, numbers):
     @njit(cache=True)
-    def ptc_line_tv1(s0, h, n):
+    def ptc_line_tv1(s0, h, n, given=None):
         """n RK4 steps of the PTC-FTTCS + PTC-SMO closed loop from the 12 states ``s0``; returns
         the final states and the metrics."""
+        c = numbers(given)
         x, y, psi, u, v, r = s0[0], s0[1], s0[2], s0[3], s0[4], s0[5]
         o1, o2, o3, o4, o5, o6 = s0[6], s0[7], s0[8], s0[9], s0[10], s0[11]
         m = m0
         for k in range(n + 1):
             t = k * h
             sp, cp = sincos(psi)
-            ex, ey, ep = x - SPEED * t, y - SPEED * t, psi - (0.2 * t + 2.0)
-            edx, edy, edp = cp * u - sp * v - SPEED, sp * u + cp * v - SPEED, r - 0.2
-            w1, w2, w3 = ptc_axis(ex, edx, 0.0, o4), ptc_axis(ey, edy, 0.0, o5), ptc_axis(ep, edp, 0.0, o6)
+            ex, ey, ep = x - c.VX * t, y - c.VY * t, psi - (c.P0 + c.VP * t)
+            edx, edy, edp = cp * u - sp * v - c.VX, sp * u + cp * v - c.VY, r - c.VP
+            w1, w2, w3 = (ptc_axis(ex, edx, 0.0, o4, c), ptc_axis(ey, edy, 0.0, o5, c),
+                          ptc_axis(ep, edp, 0.0, o6, c))
             q1, q2 = cp * w1 + sp * w2, -sp * w1 + cp * w2              # tau = M R^T w
-            X, Y, N = M11 * q1, M22 * q2 + M23 * w3, M23 * q2 + M33 * w3
-            p1, g1 = ptc_rhs(t, psi, u, v, r, o1, o2, o3, o4, o5, o6, X, Y, N)
+            X, Y, N = c.M11 * q1, c.M22 * q2 + c.M23 * w3, c.M23 * q2 + c.M33 * w3
+            p1, g1 = ptc_rhs(t, psi, u, v, r, o1, o2, o3, o4, o5, o6, X, Y, N, c)
             # Θ = R nu_dot + S(r) eta_dot - R M^-1 tau (E25) against the observer's estimate
-            m1, m2, m3 = I11 * X, I22 * Y + I23 * N, I23 * Y + I33 * N
+            m1, m2, m3 = c.I11 * X, c.I22 * Y + c.I23 * N, c.I23 * Y + c.I33 * N
             th1 = cp * p1[3] - sp * p1[4] - r * p1[1] - (cp * m1 - sp * m2)
             th2 = sp * p1[3] + cp * p1[4] + r * p1[0] - (sp * m1 + cp * m2)
             th3 = p1[5] - m3
             obs_err = max(abs(th1 - o4), abs(th2 - o5), abs(th3 - o6))
-            m = metrics(m, k, t, h, ex, ey, ep, X, Y, N, u, v, r, obs_err, k < n)
+            m = metrics(m, k, t, h, ex, ey, ep, X, Y, N, u, v, r, obs_err, k < n, c)
             if k == n:
                 break
             hh = 0.5 * h
             p2, g2 = ptc_rhs(t + hh, psi + hh * p1[2], u + hh * p1[3], v + hh * p1[4], r + hh * p1[5],
                              o1 + hh * g1[0], o2 + hh * g1[1], o3 + hh * g1[2], o4 + hh * g1[3],
-                             o5 + hh * g1[4], o6 + hh * g1[5], X, Y, N)
+                             o5 + hh * g1[4], o6 + hh * g1[5], X, Y, N, c)
             p3, g3 = ptc_rhs(t + hh, psi + hh * p2[2], u + hh * p2[3], v + hh * p2[4], r + hh * p2[5],
                              o1 + hh * g2[0], o2 + hh * g2[1], o3 + hh * g2[2], o4 + hh * g2[3],
-                             o5 + hh * g2[4], o6 + hh * g2[5], X, Y, N)
+                             o5 + hh * g2[4], o6 + hh * g2[5], X, Y, N, c)
             p4, g4 = ptc_rhs(t + h, psi + h * p3[2], u + h * p3[3], v + h * p3[4], r + h * p3[5],
                              o1 + h * g3[0], o2 + h * g3[1], o3 + h * g3[2], o4 + h * g3[3],
-                             o5 + h * g3[4], o6 + h * g3[5], X, Y, N)
+                             o5 + h * g3[4], o6 + h * g3[5], X, Y, N, c)
             w = h / 6.0
             x += w * (p1[0] + 2.0 * p2[0] + 2.0 * p3[0] + p4[0])
             y += w * (p1[1] + 2.0 * p2[1] + 2.0 * p3[1] + p4[1])
@@ -293,8 +331,9 @@ def _ptc(metrics, m0):
     return ptc_line_tv1
 
 
-ptc_line_tv1 = _ptc(lean, LEAN0)
-ptc_line_tv1_full = _ptc(full, FULL0)
+ptc_line_tv1 = _ptc(lean, LEAN0, literal)
+ptc_line_tv1_full = _ptc(full, FULL0, literal)
+ptc_line_tv1_full_valued = _ptc(full, FULL0, valued)
 
 
 # -- lock-step lanes: the SIMD ceiling of a batch ------------------------------------------------
@@ -316,9 +355,10 @@ def _lanes(sincos):
     @njit(inline="always")
     def rates(psi, u, v, r, X, Y, N):
         sp, cp = sincos(psi)
-        n1, n2, n3 = hydro(u, v, r)
-        return (cp * u - sp * v, sp * u + cp * v, r, I11 * (X - n1),
-                I22 * (Y - n2) + I23 * (N - n3), I23 * (Y - n2) + I33 * (N - n3))
+        c = NUMBERS
+        n1, n2, n3 = hydro(u, v, r, c)
+        return (cp * u - sp * v, sp * u + cp * v, r, c.I11 * (X - n1),
+                c.I22 * (Y - n2) + c.I23 * (N - n3), c.I23 * (Y - n2) + c.I33 * (N - n3))
 
     @njit(cache=True)
     def pd_line_lanes(E0, h, n):
@@ -341,7 +381,7 @@ def _lanes(sincos):
                 a1, a2, a3 = -2.0 * edx - ex, -2.0 * edy - ey, -2.0 * edp - ep
                 b1, b2 = a1 + r * dy_, a2 - r * dx_
                 q1, q2, q3 = cp * b1 + sp * b2, -sp * b1 + cp * b2, a3
-                n1, n2, n3 = hydro(u, v, r)
+                n1, n2, n3 = hydro(u, v, r, NUMBERS)
                 X, Y, N = n1 + M11 * q1, n2 + M22 * q2 + M23 * q3, n3 + M23 * q2 + M33 * q3
                 X_[6, l] += ex * ex + ey * ey + ep * ep
                 X_[7, l] = max(X_[7, l], max(abs(ex), max(abs(ey), abs(ep))))

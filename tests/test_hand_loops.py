@@ -1,0 +1,39 @@
+"""The benchmark's yardsticks (benchmarks/hand_loops.py): the variants that read their numbers from
+an array argument give the same bits as those with the numbers compiled in (docs/architecture.md,
+performance note 16). That the hand loops compute usvtrack's trajectory and metrics is checked by
+``bench_closed_loop.py`` itself each time it runs (``check_same``)."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "benchmarks"))
+
+import bench_closed_loop as bench  # noqa: E402
+import hand_loops  # noqa: E402
+
+ETA0 = (0.5, -0.3, 0.2)
+
+
+@pytest.mark.parametrize("hand, literal, valued", [
+    (bench.hand_pd, hand_loops.pd_line_full, hand_loops.pd_line_full_valued),
+    pytest.param(bench.hand_ptc, hand_loops.ptc_line_tv1_full, hand_loops.ptc_line_tv1_full_valued,
+                 marks=pytest.mark.slow)], ids=["pd", "ptc"])   # PTC: two compiles of 20 s
+def test_numbers_as_arguments_give_the_same_bits(hand, literal, valued):
+    a, b = hand(ETA0, 3000, literal), hand(ETA0, 3000, valued)
+    assert np.isfinite(a[:6]).all()
+    np.testing.assert_array_equal(a, b)
+
+
+def test_the_numbers_array_is_the_named_tuple_in_order():
+    assert hand_loops.NUMBERS_ARRAY.tolist() == list(hand_loops.NUMBERS)
+    assert hand_loops.NUMBERS.I11 * hand_loops.NUMBERS.M11 == pytest.approx(1.0)
+    m = np.array([[hand_loops.M22, hand_loops.M23], [hand_loops.M23, hand_loops.M33]])
+    c = hand_loops.NUMBERS
+    inv = np.array([[c.I22, c.I23], [c.I23, c.I33]])
+    np.testing.assert_allclose(m @ inv, np.eye(2), atol=1e-14)
+
