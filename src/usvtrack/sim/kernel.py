@@ -185,7 +185,7 @@ def within(x, bound):
     """Whether every entry of ``x`` is finite and within ``bound`` in magnitude (one branch-free
     pass, one comparison per entry: with the bound at most the largest finite double, ``|x| <= b``
     is False for NaN, ±inf and out of bounds alike; an infinite ``max_state`` means no bound)."""
-    b = min(bound, FLOAT_MAX)                      # loop-invariant: computed once per run
+    b = min(bound, FLOAT_MAX)                      # loop-invariant in the step loops
     fine = True
     for j in range(x.shape[0]):
         fine &= abs(x[j]) <= b
