@@ -71,16 +71,16 @@ def scenarios(t_end: float):
     return pd, ptc
 
 
-def hand_pd(eta0, n, loop=hand_loops.pd_line_full):
-    """A hand PD loop from the pose ``eta0`` (its numbers as the argument the ``*_valued`` loops
+def hand_pd(eta0, n, loop=hand_loops.pd_line_full, numbers=hand_loops.NUMBERS_ARRAY):
+    """A hand PD loop from the pose ``eta0`` (``numbers``: the argument the ``*_valued`` loops
     read and the others ignore)."""
-    return loop(*eta0, 0.0, 0.0, 0.0, DT, n, hand_loops.NUMBERS_ARRAY)
+    return loop(*eta0, 0.0, 0.0, 0.0, DT, n, numbers)
 
 
-def hand_ptc(eta0, n, loop=hand_loops.ptc_line_tv1_full):
+def hand_ptc(eta0, n, loop=hand_loops.ptc_line_tv1_full, numbers=hand_loops.NUMBERS_ARRAY):
     s0 = np.zeros(12)
     s0[:3] = eta0
-    return loop(s0, DT, n, hand_loops.NUMBERS_ARRAY)
+    return loop(s0, DT, n, numbers)
 
 
 def _pd_batch(loop, width):

@@ -27,6 +27,10 @@ def test_numbers_as_arguments_give_the_same_bits(hand, literal, valued):
     a, b = hand(ETA0, 3000, literal), hand(ETA0, 3000, valued)
     assert np.isfinite(a[:6]).all()
     np.testing.assert_array_equal(a, b)
+    other = hand_loops.NUMBERS_ARRAY.copy()
+    other[hand_loops.Numbers._fields.index("M11")] *= 2.0     # a heavier hull: the valued loop reads it
+    assert not np.array_equal(hand(ETA0, 3000, valued, other)[:6], b[:6])
+    np.testing.assert_array_equal(hand(ETA0, 3000, literal, other), a)   # the literal one does not
 
 
 def test_the_numbers_array_is_the_named_tuple_in_order():
@@ -36,4 +40,3 @@ def test_the_numbers_array_is_the_named_tuple_in_order():
     c = hand_loops.NUMBERS
     inv = np.array([[c.I22, c.I23], [c.I23, c.I33]])
     np.testing.assert_allclose(m @ inv, np.eye(2), atol=1e-14)
-
