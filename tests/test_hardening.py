@@ -255,6 +255,28 @@ def test_sigterm_cleans_up_and_exits_143(tmp_path):
 
 
 @POSIX
+def test_a_sigterm_replaced_by_another_exception_still_exits_143(tmp_path, capsys, monkeypatch):
+    """A CI run once got SIGTERM while Numba dispatched its loop, and Numba raised a TypeError of
+    its own in place of the signal's exception (exit 3, "internal error"): an exception that
+    follows a recorded stop is the stop (exit 143, nothing written, no crash file)."""
+    import usvtrack.sim as sim
+
+    def simulate_hit_by_sigterm(*args, **kwargs):
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(10_000):
+                pass
+        except KeyboardInterrupt:
+            raise TypeError("_get_wrapper_address() missing 1 required positional argument: 'sig'") from None
+
+    monkeypatch.setattr(sim, "simulate", simulate_hit_by_sigterm)
+    code, out, err = cli(capsys, "run", scenario_file(tmp_path), "--out", tmp_path / "out")
+    assert code == 143 and err.strip().endswith("usvtrack: terminated"), err
+    assert "internal error" not in err and "Traceback" not in err
+    assert not (tmp_path / "out").exists() and leftovers(tmp_path) == []
+
+
+@POSIX
 def test_closed_output_pipe_is_not_a_traceback():
     proc = subprocess.Popen([sys.executable, "-m", "usvtrack", "list", "--options"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE)

@@ -543,12 +543,8 @@ def main(argv: list[str] | None = None) -> int:
         except UsvtrackError as err:
             _error(str(err))
             return EXIT_USAGE
-        except interrupts.Terminated:
-            print("usvtrack: terminated", file=sys.stderr)
-            return 128 + signal.SIGTERM
-        except KeyboardInterrupt:
-            print("usvtrack: interrupted", file=sys.stderr)
-            return EXIT_INTERRUPTED
+        except KeyboardInterrupt as stop:                 # Ctrl-C, or SIGTERM (Terminated)
+            return _stopped(isinstance(stop, interrupts.Terminated))
         except BrokenPipeError:   # the reader of our output went away (usvtrack list | head)
             with contextlib.suppress(OSError, ValueError):
                 os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
@@ -565,7 +561,15 @@ def main(argv: list[str] | None = None) -> int:
                    "or use --no-log (metrics only)")
             return EXIT_USAGE
         except Exception as err:  # noqa: BLE001 - the one place that turns a bug into exit status 3
+            if interrupts.requested():    # the stop's exception was replaced on its way (Numba)
+                return _stopped(interrupts.requested() == getattr(signal, "SIGTERM", None))
             return _internal_error(args, err)
+
+
+def _stopped(terminated: bool) -> int:
+    """Exit status 143 (SIGTERM) or 130 (Ctrl-C), the outputs already cleaned up."""
+    print("usvtrack: terminated" if terminated else "usvtrack: interrupted", file=sys.stderr)
+    return 128 + signal.SIGTERM if terminated else EXIT_INTERRUPTED
 
 
 def _error(message: str):

@@ -6,7 +6,8 @@ runs as for any exception. Python raises a signal's exception at whatever line t
 running, and code that clears errors on its way can lose it (a CI sweep once carried on for
 minutes after SIGTERM with nothing on stderr; where its stop went is not known). So the handler
 also records the request, and :func:`check`, called at every step of progress
-(:class:`usvtrack.progress.Progress`), raises it again until the command has stopped. SIGUSR1
+(:class:`usvtrack.progress.Progress`), raises it again until the command has stopped, and an
+exception that replaced it on its way ends the command as the stop (:func:`requested`). SIGUSR1
 prints every thread's Python stack to stderr and the command carries on (``kill -USR1 <pid>``:
 where a command that seems stuck is).
 """
@@ -34,6 +35,13 @@ def _handler(signum, frame):
     global _requested
     _requested = _requested or signum
     raise _stop(signum)
+
+
+def requested() -> int:
+    """The stop signal received while the command runs (0: none). An exception that follows it is
+    taken as its consequence: Numba's dispatcher, hit by the signal's exception while it compiles
+    or calls a loop, can raise a ``TypeError`` of its own in its place."""
+    return _requested
 
 
 def check() -> None:
@@ -73,4 +81,4 @@ def handled():
         _requested = 0
 
 
-__all__ = ["Terminated", "check", "handled"]
+__all__ = ["Terminated", "check", "handled", "requested"]
