@@ -114,3 +114,24 @@ def test_which_runs_take_the_lanes(monkeypatch):
     assert special.use_specialised("lanes", sampled, 1)      # the rest of a "lanes" run: specialised
     with pytest.raises(ValueError, match="continuous loop"):
         special.lanes(sampled)
+
+
+def test_stack_arrays_start_on_a_cache_line():
+    """Every stack array is aligned to _jit.STACK_ALIGN (64 bytes), so a lane row of 8 doubles is
+    one aligned AVX-512 load or store, never split over two cache lines. An array of an odd size
+    sits between the others: without the alignment most of them would start off a line."""
+    from usvtrack._jit import STACK_ALIGN, stack_matrix, stack_tensor, stack_vector
+
+    @numba.njit
+    def at(a):
+        a[0] = 1.0                           # used, so that LLVM keeps the array on the stack
+        return a.ctypes.data % STACK_ALIGN
+
+    @numba.njit
+    def offsets():
+        return (at(stack_vector(3)), at(stack_matrix(5, 8)), at(stack_vector(1)),
+                at(stack_matrix(7, 8)), at(stack_tensor(3, 1, 8)), at(stack_vector(5)),
+                at(stack_matrix(2, 8)))
+
+    assert STACK_ALIGN == 64
+    assert offsets() == (0,) * 7

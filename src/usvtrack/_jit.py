@@ -189,12 +189,20 @@ def compiled(dispatcher, signature, *, frozen: bool = False):
     return dispatcher
 
 
+#: Alignment of the stack arrays (bytes): one cache line, the width of an AVX-512 register.
+STACK_ALIGN = 64
+
+
 def _stack_intrinsics():
     """``stack_vector(n)``, ``stack_matrix(n, m)`` and ``stack_tensor(n, m, p)``: an uninitialised
     float64 array of literal shape on the stack of the compiled function that calls it
     (``alloca``: no allocation, no reference count). LLVM knows that such memory aliases nothing
     else, so it keeps the values in registers across the stores of the loop; the specialised loops
-    hold their work vectors in them, the lock-step lanes their struct-of-arrays states."""
+    hold their work vectors in them, the lock-step lanes their struct-of-arrays states.
+
+    Each array starts on a cache line (:data:`STACK_ALIGN`): a lane row of 8 doubles is one
+    AVX-512 register, and an unaligned row would span two lines at every load and store (LLVM
+    aligns an ``alloca`` to its element, 8 bytes, unless asked)."""
     import llvmlite.ir as llvm_ir
     from numba.core import cgutils
     from numba.extending import intrinsic
@@ -209,6 +217,7 @@ def _stack_intrinsics():
             intp = context.get_value_type(types.intp)
             size = max(1, int(np.prod(shape)))
             data = cgutils.alloca_once(builder, context.get_value_type(types.float64), size=size)
+            data.align = STACK_ALIGN
             strides = [8 * int(np.prod(shape[i + 1:])) for i in range(len(shape))]
             ary = context.make_array(array_t)(context, builder)
             context.populate_array(ary, data=data, shape=[llvm_ir.Constant(intp, n) for n in shape],
