@@ -18,10 +18,13 @@ from usvtrack.sim.simulate import prepare
 pytestmark = pytest.mark.skipif(DISABLED, reason="the lock-step lanes need the JIT")
 
 #: Continuous loops of three kinds: no controller or observer state (PD on a harmonic reference
-#: and disturbance), controller and observer states with switching laws (PTC-FTTCS + PTC-SMO,
-#: tanh and square roots), actuator dynamics (thrusters) on the Otter.
+#: with the hyperbolic heading and a harmonic disturbance), controller and observer states with
+#: switching laws (PTC-FTTCS + PTC-SMO, tanh and square roots), actuator dynamics (thrusters) on
+#: the Otter. The last two have no hyperbolic term (a signal's term that is there or not is
+#: structure: signals.counts).
 CASES = {
-    "pd": scenario_dict("ellipse", "pd", "tv1", t_end=0.3, dt=1e-3),
+    "pd": {**scenario_dict("ellipse", "pd", "tv1", t_end=0.3, dt=1e-3),
+           "reference": {"kind": "ellipse", "heading_form": "fraction"}},
     "ptc_smo": scenario_dict("line", "ptc_fttcs", "tv1", t_end=0.03, dt=1e-4),
     "otter_thrusters": scenario_dict("line", "pd", t_end=0.3, dt=1e-3, vessel={"model": "otter"},
                                      actuators={"kind": "thrusters"}),

@@ -173,6 +173,7 @@ def test_auto_takes_the_specialised_batch_only_once_the_batch_is_compiled(monkey
                              "terms": [{"axis": "x", "amplitude": 0.5, "omega": 2.0, "phase": 0.3},
                                        {"axis": "x", "amplitude": 0.2, "omega": 5.0, "phase": 0.0}]}),
     ({"kind": "zigzag"}, {"kind": "tv1"}),                      # 7 ramps per axis, tangent heading
+    ({"kind": "line", "heading_form": "fraction"}, {"kind": "none"}),   # the hyperbolic term
 ])
 def test_signals_with_constant_term_counts_are_the_general_ones(reference, disturbance):
     """A specialised loop evaluates the reference and the disturbance with their term counts
@@ -184,7 +185,7 @@ def test_signals_with_constant_term_counts_are_the_general_ones(reference, distu
 
     p = prepare(load_scenario({"reference": reference, "disturbance": disturbance, "controller": {"kind": "pd"}}))
     counts = signals.counts_of(p.Q)
-    assert any(n for signal in counts for axis in signal for n in axis[1:])
+    assert any(n for signal in counts for axis in signal for n in axis[1:])   # a term is there
     namespace = {"_signals": signals}
     exec(special._signals_source(counts), namespace)
     for name, general, packed, size in (("reference_at", K.reference_at, p.Q[0], 9),

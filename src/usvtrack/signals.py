@@ -94,10 +94,10 @@ def pack(signals: tuple[Signal, Signal, Signal], width: int | None = None) -> np
 
 
 def counts(packed: np.ndarray) -> tuple:
-    """Per axis of a packed signal: (tangent heading, cosine, step and ramp terms), the entries
-    that fix the code paths of its evaluation."""
-    return tuple((int(row[TANGENT] != 0.0), int(row[N_COS]), int(row[N_STEP]), int(row[N_RAMP]))
-                 for row in np.asarray(packed, dtype=float))
+    """Per axis of a packed signal: (tangent heading, hyperbolic term, cosine, step and ramp
+    terms), the entries that fix the code paths of its evaluation (the first two are 0 or 1)."""
+    return tuple((int(row[TANGENT] != 0.0), int(row[2] != 0.0), int(row[N_COS]), int(row[N_STEP]),
+                  int(row[N_RAMP])) for row in np.asarray(packed, dtype=float))
 
 
 def counts_of(Q) -> tuple:
@@ -128,19 +128,21 @@ def _row(t, packed, axis, order):
     """Value, first and second derivative of the family member ``packed[axis]`` (T1, T2 and the
     terms of the module docstring); the derivatives of cosine, step and ramp terms only for
     ``order > 0``."""
-    return counted(t, packed, axis, order, int(packed[axis, N_COS]), int(packed[axis, N_STEP]),
-                   int(packed[axis, N_RAMP]))
+    return counted(t, packed, axis, order, packed[axis, 2] != 0.0, int(packed[axis, N_COS]),
+                   int(packed[axis, N_STEP]), int(packed[axis, N_RAMP]))
 
 
 @kernel
-def counted(t, packed, axis, order, n_cos, n_step, n_ramp):
-    """:func:`_row` with the row's term counts given (constants in a specialised loop,
-    :mod:`usvtrack.sim.special`, where the loops over absent terms vanish)."""
+def counted(t, packed, axis, order, hyperbolic, n_cos, n_step, n_ramp):
+    """:func:`_row` with the row's term counts given, and whether its hyperbolic term is there
+    (constants in a specialised loop, :mod:`usvtrack.sim.special`, where the code of absent terms
+    vanishes: the lock-step lanes, which select where a scalar loop branches, would otherwise
+    compute the term's division in every lane and discard it)."""
     c0, c1, a, t0 = packed[axis, 0], packed[axis, 1], packed[axis, 2], packed[axis, 3]
     v = c0 + c1 * t
     dv = c1 + 0.0 * t
     ddv = 0.0 * t
-    if a != 0.0:
+    if hyperbolic:
         q = 1.0 / (t + t0)
         v = v + a * q
         dv = dv - a * q * q

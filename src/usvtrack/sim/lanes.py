@@ -21,8 +21,8 @@ lane that reaches its last step or diverges stops: its state is no longer commit
 metrics no longer accumulate, while the other lanes go on. Past the end of the batch the last run
 is repeated in the spare lanes and its copies are discarded.
 
-Which runs: asked for with ``loop="lanes"`` (measured: about 3x the specialised scalar batch for
-PD; 1.4-1.8x for PTC-FTTCS + PTC-SMO, whose loops stay scalar: its law calls libm's ``pow`` and
+Which runs: asked for with ``loop="lanes"`` (measured: about 4x the specialised scalar batch for
+PD; 1.7-1.8x for PTC-FTTCS + PTC-SMO, whose loops stay scalar: its law calls libm's ``pow`` and
 LLVM leaves calls of ``trig.sincos`` in its stage loop; a compile of 1-6 minutes), or with
 ``"auto"`` once compiled or where the work pays for the compile
 (:func:`usvtrack.sim.special.use_lanes`, :func:`usvtrack.sim.special.lanes_pay`);

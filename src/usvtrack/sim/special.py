@@ -125,10 +125,11 @@ def _signals_source(counts, cached: bool = True) -> str:
     over absent terms (a tangent heading keeps the general evaluation). ``cached=False``: the
     lock-step lanes' ``reference_of`` and ``disturbance_of``, the same without the cache of the
     last time (an evaluation depends on the time alone, so the values are the same)."""
-    def evaluation(packed, axis, order, tangent, n_cos, n_step, n_ramp):
+    def evaluation(packed, axis, order, tangent, hyperbolic, n_cos, n_step, n_ramp):
         if tangent and axis == 2:
             return f"_signals.evaluate(t, {packed}, 2, {order})"
-        return f"_signals.counted(t, {packed}, {axis}, {order}, {n_cos}, {n_step}, {n_ramp})"
+        return (f"_signals.counted(t, {packed}, {axis}, {order}, {hyperbolic != 0}, {n_cos}, "
+                f"{n_step}, {n_ramp})")
 
     ref, dist = counts
     skip = lambda i: ([f"    if cache[{i}] == t:", "        return"] if cached else [])  # noqa: E731
@@ -362,7 +363,7 @@ def lanes_source(struct, shapes) -> str:
     its timing entries of ``I`` are constants too (law at every step, no delay, no queue); the
     stages are written out (:class:`_Unroll`)."""
     S, P, W, KW, nacc = shapes
-    Q = [(3, signals.HEAD + 3 * max(sum(axis[1:]) for axis in q)) for q in struct[4]]
+    Q = [(3, signals.HEAD + 3 * max(sum(axis[2:]) for axis in q)) for q in struct[4]]
     n = L.LANES
     constants = dict(struct[0]) | {"I_M": 1, "I_DELAY": 0, "I_NBUF": 1}
     mat = lambda rows: f"_stack_matrix({rows}, {n})"                        # noqa: E731
