@@ -32,7 +32,7 @@ from ._jit import kernel
 from .config import Component
 from .trig import sin, sincos
 
-N_COS, N_STEP, N_RAMP, TANGENT = 4, 5, 6, 7
+A_HYPER, N_COS, N_STEP, N_RAMP, TANGENT = 2, 4, 5, 6, 7
 HEAD = 8  # c0, c1, a, t0, n_cos, n_step, n_ramp, tangent
 
 
@@ -96,8 +96,8 @@ def pack(signals: tuple[Signal, Signal, Signal], width: int | None = None) -> np
 def counts(packed: np.ndarray) -> tuple:
     """Per axis of a packed signal: (tangent heading, hyperbolic term, cosine, step and ramp
     terms), the entries that fix the code paths of its evaluation (the first two are 0 or 1)."""
-    return tuple((int(row[TANGENT] != 0.0), int(row[2] != 0.0), int(row[N_COS]), int(row[N_STEP]),
-                  int(row[N_RAMP])) for row in np.asarray(packed, dtype=float))
+    return tuple((int(row[TANGENT] != 0.0), int(row[A_HYPER] != 0.0), int(row[N_COS]),
+                  int(row[N_STEP]), int(row[N_RAMP])) for row in np.asarray(packed, dtype=float))
 
 
 def counts_of(Q) -> tuple:
@@ -128,7 +128,7 @@ def _row(t, packed, axis, order):
     """Value, first and second derivative of the family member ``packed[axis]`` (T1, T2 and the
     terms of the module docstring); the derivatives of cosine, step and ramp terms only for
     ``order > 0``."""
-    return counted(t, packed, axis, order, packed[axis, 2] != 0.0, int(packed[axis, N_COS]),
+    return counted(t, packed, axis, order, packed[axis, A_HYPER] != 0.0, int(packed[axis, N_COS]),
                    int(packed[axis, N_STEP]), int(packed[axis, N_RAMP]))
 
 
