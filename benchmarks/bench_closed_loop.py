@@ -19,7 +19,8 @@ runs. Figures are the best of several repeats (the machine is
 shared). Targets (issues #2, #7, #12): specialised single run >= 0.9x the hand loop; batch >= 2.5x
 (PTC) / 3x (PD) the hand loop's scalar batch. Last, the ceiling of lock-step SIMD batches: hand-written
 struct-of-arrays lanes of the PD loop (``hand_loops.pd_line_lanes_*``) against the hand scalar
-batch, with the vector instruction set LLVM used.
+batch, and of the PTC-FTTCS + PTC-SMO loop (``hand_loops.ptc_line_tv1_lanes*``, lean and with the
+simulator's metrics: the ceiling of its 2.5x target), with the vector instruction set LLVM used.
 
 Run:  python benchmarks/bench_closed_loop.py [--quick]
 """
@@ -94,15 +95,39 @@ def _pd_batch(loop, width):
     return batch
 
 
-@njit(parallel=True)
-def hand_batch_ptc(E0, n):
-    """A prange of the hand PTC-FTTCS + PTC-SMO loop (the simulator's metrics)."""
-    out = np.zeros((E0.shape[0], 12 + len(hand_loops.FULL0)))
-    for r in prange(E0.shape[0]):
-        s0 = np.zeros(12)
-        s0[0], s0[1], s0[2] = E0[r, 0], E0[r, 1], E0[r, 2]
-        out[r] = hand_loops.ptc_line_tv1_full(s0, DT, n)
-    return out
+def _ptc_batch(loop, width):
+    @njit(parallel=True)
+    def batch(E0, n):
+        """A prange of the hand PTC-FTTCS + PTC-SMO loop over the runs' initial poses E0 (runs, 3)."""
+        out = np.zeros((E0.shape[0], width))
+        for r in prange(E0.shape[0]):
+            s0 = np.zeros(12)
+            s0[0], s0[1], s0[2] = E0[r, 0], E0[r, 1], E0[r, 2]
+            out[r] = loop(s0, DT, n)
+        return out
+    return batch
+
+
+def _ptc_lanes_batch(lanes, width):
+    @njit(parallel=True)
+    def batch(E0, n):
+        """The hand PTC-FTTCS + PTC-SMO lanes over blocks of ``hand_loops.LANES`` runs, one block
+        per thread at a time (the runs a multiple of the block)."""
+        B = hand_loops.LANES
+        out = np.zeros((E0.shape[0], width))
+        for b in prange(E0.shape[0] // B):
+            S0 = np.zeros((B, 12))
+            S0[:, :3] = E0[b * B:(b + 1) * B]
+            out[b * B:(b + 1) * B] = lanes(S0, DT, n)
+        return out
+    return batch
+
+
+#: the hand PTC-FTTCS + PTC-SMO batch with the simulator's metrics and lean, and the hand lanes of both
+hand_batch_ptc = _ptc_batch(hand_loops.ptc_line_tv1_full, 12 + len(hand_loops.FULL0))
+hand_batch_ptc_lean = _ptc_batch(hand_loops.ptc_line_tv1, 12 + len(hand_loops.LEAN0))
+lanes_ptc = _ptc_lanes_batch(hand_loops.ptc_line_tv1_lanes, 12 + len(hand_loops.LEAN0))
+lanes_ptc_full = _ptc_lanes_batch(hand_loops.ptc_line_tv1_lanes_full, 12 + len(hand_loops.FULL0))
 
 
 #: the hand PD batch with the simulator's metrics (against usvtrack's batches) and lean (against
@@ -249,6 +274,24 @@ def lock_step(n, runs, repeat):
             rate = best_rate(lambda: batch(E0, n, B), runs * n, repeat)
             print(f"{label:42s} {B:>5d} {rate:>12,.0f} {rate / scalar:>15.2f} {diff:>10.1e}")
     print("instruction set of the lanes loop:", instruction_set(hand_loops.pd_line_lanes_poly))
+    ptc_lock_step(n, runs, repeat)
+
+
+def ptc_lock_step(n, runs, repeat):
+    """The SIMD ceiling of the PTC-FTTCS + PTC-SMO batch target: hand lock-step lanes against the
+    hand scalar batch, each with the lean metrics and with the simulator's (checked bit-identical)."""
+    E0 = np.random.default_rng(2).uniform(-2, 2, (runs, 3))
+    print(f"\nlock-step lanes, PTC-FTTCS + PTC-SMO, line+tv1 (hand-written; run-steps/s; {runs} runs,"
+          f" {hand_loops.LANES} lanes per block)")
+    print(f"{'metrics':42s} {'hand batch':>12s} {'hand lanes':>12s} {'lanes/batch':>11s}")
+    for label, scalar, lock in (("lean (sum e², max |e|, effort)", hand_batch_ptc_lean, lanes_ptc),
+                                ("the simulator's (as usvtrack's lanes)", hand_batch_ptc, lanes_ptc_full)):
+        if not np.array_equal(scalar(E0, 300), lock(E0, 300), equal_nan=True):
+            raise SystemExit("the hand PTC lanes differ from the hand scalar loop")
+        rate_s = best_rate(lambda: scalar(E0, n), runs * n, repeat)
+        rate_l = best_rate(lambda: lock(E0, n), runs * n, repeat)
+        print(f"{label:42s} {rate_s:>12,.0f} {rate_l:>12,.0f} {rate_l / rate_s:>11.2f}")
+    print("instruction set of the lanes loop:", instruction_set(hand_loops.ptc_line_tv1_lanes_full))
 
 
 if __name__ == "__main__":

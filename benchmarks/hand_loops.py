@@ -21,6 +21,17 @@ energy, IAE, ITAE, and with the observer Θ (E25) and its error at every step): 
 hence the loop to compare usvtrack with. The lean ones keep only the sum of e², max |e| and the
 effort, as earlier rounds measured.
 
+The lock-step lanes (end of the file) advance several runs together, struct-of-arrays, with the
+whole step the body of one loop over the runs: the ceiling of a SIMD batch. The PTC-FTTCS + PTC-SMO
+lanes take the scalar loop's own step (:func:`ptc_law`, :func:`ptc_advance`), so each run is the
+scalar loop's, bit for bit (tests/test_hand_loops.py).
+
+Every loop is compiled with usvtrack's error model (``error_model="numpy"``, as
+``usvtrack._jit.JIT_OPTIONS``: 1/0 gives inf). With Numba's default ("python") every division by a
+value not known to be nonzero carries a zero test that raises, and in a loop over lanes that exit
+keeps LLVM's vectoriser off ("early exit loop": the PTC lanes ran scalar, 5.1 M run-steps/s on one
+thread against 14.5 M).
+
 They are used by ``bench_closed_loop.py`` and checked against ``usvtrack.simulate`` there (final
 states and metrics agree to ~1e-9), so the speed ratio compares the same computation.
 """
@@ -31,10 +42,12 @@ import math
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils, errors
+from numba.extending import intrinsic
 from numba.np.unsafe.ndarray import to_fixed_tuple
 
-from usvtrack._jit import wide_vectors
+from usvtrack._jit import stack_matrix, wide_vectors
 from usvtrack.trig import cos, sincos, tanh
 
 # Cybership II, paper_table2 (SPEC §2.2), derived M (E6/E7)
@@ -174,7 +187,7 @@ def packed(states, m):
 
 
 def _pd(metrics, m0, numbers):
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def pd_line(x0, y0, psi0, u0, v0, r0, h, n, given=None):
         """n RK4 steps of the PD closed loop; returns the final state and the metrics."""
         c = numbers(given)
@@ -276,58 +289,72 @@ def ptc_rhs(t, psi, u, v, r, o1, o2, o3, o4, o5, o6, X, Y, N, c):
     return p, (q1[0], q2[0], q3[0], q1[1], q2[1], q3[1])
 
 
+@njit(inline="always")
+def ptc_law(s, k, t, h, m, applied, metrics, c):
+    """The control instant of the PTC-FTTCS + PTC-SMO loop at t = k h from the 12 states ``s``:
+    tau = (X, Y, N), the first Runge–Kutta stage (p1, g1) and the metrics ``m`` updated."""
+    x, y, psi, u, v, r, o1, o2, o3, o4, o5, o6 = s
+    sp, cp = sincos(psi)
+    ex, ey, ep = x - c.VX * t, y - c.VY * t, psi - (c.P0 + c.VP * t)
+    edx, edy, edp = cp * u - sp * v - c.VX, sp * u + cp * v - c.VY, r - c.VP
+    w1, w2, w3 = (ptc_axis(ex, edx, 0.0, o4, c), ptc_axis(ey, edy, 0.0, o5, c),
+                  ptc_axis(ep, edp, 0.0, o6, c))
+    q1, q2 = cp * w1 + sp * w2, -sp * w1 + cp * w2              # tau = M R^T w
+    X, Y, N = c.M11 * q1, c.M22 * q2 + c.M23 * w3, c.M23 * q2 + c.M33 * w3
+    p1, g1 = ptc_rhs(t, psi, u, v, r, o1, o2, o3, o4, o5, o6, X, Y, N, c)
+    # Θ = R nu_dot + S(r) eta_dot - R M^-1 tau (E25) against the observer's estimate
+    m1, m2, m3 = c.I11 * X, c.I22 * Y + c.I23 * N, c.I23 * Y + c.I33 * N
+    th1 = cp * p1[3] - sp * p1[4] - r * p1[1] - (cp * m1 - sp * m2)
+    th2 = sp * p1[3] + cp * p1[4] + r * p1[0] - (sp * m1 + cp * m2)
+    th3 = p1[5] - m3
+    obs_err = max(abs(th1 - o4), abs(th2 - o5), abs(th3 - o6))
+    m = metrics(m, k, t, h, ex, ey, ep, X, Y, N, u, v, r, obs_err, applied, c)
+    return X, Y, N, p1, g1, m
+
+
+@njit(inline="always")
+def ptc_advance(s, t, h, X, Y, N, p1, g1, c):
+    """The 12 states one RK4 step on from ``s``, the control held (ZOH), stage 1 given."""
+    x, y, psi, u, v, r, o1, o2, o3, o4, o5, o6 = s
+    hh = 0.5 * h
+    p2, g2 = ptc_rhs(t + hh, psi + hh * p1[2], u + hh * p1[3], v + hh * p1[4], r + hh * p1[5],
+                     o1 + hh * g1[0], o2 + hh * g1[1], o3 + hh * g1[2], o4 + hh * g1[3],
+                     o5 + hh * g1[4], o6 + hh * g1[5], X, Y, N, c)
+    p3, g3 = ptc_rhs(t + hh, psi + hh * p2[2], u + hh * p2[3], v + hh * p2[4], r + hh * p2[5],
+                     o1 + hh * g2[0], o2 + hh * g2[1], o3 + hh * g2[2], o4 + hh * g2[3],
+                     o5 + hh * g2[4], o6 + hh * g2[5], X, Y, N, c)
+    p4, g4 = ptc_rhs(t + h, psi + h * p3[2], u + h * p3[3], v + h * p3[4], r + h * p3[5],
+                     o1 + h * g3[0], o2 + h * g3[1], o3 + h * g3[2], o4 + h * g3[3],
+                     o5 + h * g3[4], o6 + h * g3[5], X, Y, N, c)
+    w = h / 6.0
+    return (x + w * (p1[0] + 2.0 * p2[0] + 2.0 * p3[0] + p4[0]),
+            y + w * (p1[1] + 2.0 * p2[1] + 2.0 * p3[1] + p4[1]),
+            psi + w * (p1[2] + 2.0 * p2[2] + 2.0 * p3[2] + p4[2]),
+            u + w * (p1[3] + 2.0 * p2[3] + 2.0 * p3[3] + p4[3]),
+            v + w * (p1[4] + 2.0 * p2[4] + 2.0 * p3[4] + p4[4]),
+            r + w * (p1[5] + 2.0 * p2[5] + 2.0 * p3[5] + p4[5]),
+            o1 + w * (g1[0] + 2.0 * g2[0] + 2.0 * g3[0] + g4[0]),
+            o2 + w * (g1[1] + 2.0 * g2[1] + 2.0 * g3[1] + g4[1]),
+            o3 + w * (g1[2] + 2.0 * g2[2] + 2.0 * g3[2] + g4[2]),
+            o4 + w * (g1[3] + 2.0 * g2[3] + 2.0 * g3[3] + g4[3]),
+            o5 + w * (g1[4] + 2.0 * g2[4] + 2.0 * g3[4] + g4[4]),
+            o6 + w * (g1[5] + 2.0 * g2[5] + 2.0 * g3[5] + g4[5]))
+
+
 def _ptc(metrics, m0, numbers):
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def ptc_line_tv1(s0, h, n, given=None):
         """n RK4 steps of the PTC-FTTCS + PTC-SMO closed loop from the 12 states ``s0``; returns
         the final states and the metrics."""
         c = numbers(given)
-        x, y, psi, u, v, r = s0[0], s0[1], s0[2], s0[3], s0[4], s0[5]
-        o1, o2, o3, o4, o5, o6 = s0[6], s0[7], s0[8], s0[9], s0[10], s0[11]
+        s = to_fixed_tuple(s0, 12)
         m = m0
-        for k in range(n + 1):
+        for k in range(n):
             t = k * h
-            sp, cp = sincos(psi)
-            ex, ey, ep = x - c.VX * t, y - c.VY * t, psi - (c.P0 + c.VP * t)
-            edx, edy, edp = cp * u - sp * v - c.VX, sp * u + cp * v - c.VY, r - c.VP
-            w1, w2, w3 = (ptc_axis(ex, edx, 0.0, o4, c), ptc_axis(ey, edy, 0.0, o5, c),
-                          ptc_axis(ep, edp, 0.0, o6, c))
-            q1, q2 = cp * w1 + sp * w2, -sp * w1 + cp * w2              # tau = M R^T w
-            X, Y, N = c.M11 * q1, c.M22 * q2 + c.M23 * w3, c.M23 * q2 + c.M33 * w3
-            p1, g1 = ptc_rhs(t, psi, u, v, r, o1, o2, o3, o4, o5, o6, X, Y, N, c)
-            # Θ = R nu_dot + S(r) eta_dot - R M^-1 tau (E25) against the observer's estimate
-            m1, m2, m3 = c.I11 * X, c.I22 * Y + c.I23 * N, c.I23 * Y + c.I33 * N
-            th1 = cp * p1[3] - sp * p1[4] - r * p1[1] - (cp * m1 - sp * m2)
-            th2 = sp * p1[3] + cp * p1[4] + r * p1[0] - (sp * m1 + cp * m2)
-            th3 = p1[5] - m3
-            obs_err = max(abs(th1 - o4), abs(th2 - o5), abs(th3 - o6))
-            m = metrics(m, k, t, h, ex, ey, ep, X, Y, N, u, v, r, obs_err, k < n, c)
-            if k == n:
-                break
-            hh = 0.5 * h
-            p2, g2 = ptc_rhs(t + hh, psi + hh * p1[2], u + hh * p1[3], v + hh * p1[4], r + hh * p1[5],
-                             o1 + hh * g1[0], o2 + hh * g1[1], o3 + hh * g1[2], o4 + hh * g1[3],
-                             o5 + hh * g1[4], o6 + hh * g1[5], X, Y, N, c)
-            p3, g3 = ptc_rhs(t + hh, psi + hh * p2[2], u + hh * p2[3], v + hh * p2[4], r + hh * p2[5],
-                             o1 + hh * g2[0], o2 + hh * g2[1], o3 + hh * g2[2], o4 + hh * g2[3],
-                             o5 + hh * g2[4], o6 + hh * g2[5], X, Y, N, c)
-            p4, g4 = ptc_rhs(t + h, psi + h * p3[2], u + h * p3[3], v + h * p3[4], r + h * p3[5],
-                             o1 + h * g3[0], o2 + h * g3[1], o3 + h * g3[2], o4 + h * g3[3],
-                             o5 + h * g3[4], o6 + h * g3[5], X, Y, N, c)
-            w = h / 6.0
-            x += w * (p1[0] + 2.0 * p2[0] + 2.0 * p3[0] + p4[0])
-            y += w * (p1[1] + 2.0 * p2[1] + 2.0 * p3[1] + p4[1])
-            psi += w * (p1[2] + 2.0 * p2[2] + 2.0 * p3[2] + p4[2])
-            u += w * (p1[3] + 2.0 * p2[3] + 2.0 * p3[3] + p4[3])
-            v += w * (p1[4] + 2.0 * p2[4] + 2.0 * p3[4] + p4[4])
-            r += w * (p1[5] + 2.0 * p2[5] + 2.0 * p3[5] + p4[5])
-            o1 += w * (g1[0] + 2.0 * g2[0] + 2.0 * g3[0] + g4[0])
-            o2 += w * (g1[1] + 2.0 * g2[1] + 2.0 * g3[1] + g4[1])
-            o3 += w * (g1[2] + 2.0 * g2[2] + 2.0 * g3[2] + g4[2])
-            o4 += w * (g1[3] + 2.0 * g2[3] + 2.0 * g3[3] + g4[3])
-            o5 += w * (g1[4] + 2.0 * g2[4] + 2.0 * g3[4] + g4[4])
-            o6 += w * (g1[5] + 2.0 * g2[5] + 2.0 * g3[5] + g4[5])
-        return packed((x, y, psi, u, v, r, o1, o2, o3, o4, o5, o6), m)
+            X, Y, N, p1, g1, m = ptc_law(s, k, t, h, m, True, metrics, c)
+            s = ptc_advance(s, t, h, X, Y, N, p1, g1, c)
+        m = ptc_law(s, n, n * h, h, m, False, metrics, c)[5]
+        return packed(s, m)
     return ptc_line_tv1
 
 
@@ -360,7 +387,7 @@ def _lanes(sincos):
         return (cp * u - sp * v, sp * u + cp * v, r, c.I11 * (X - n1),
                 c.I22 * (Y - n2) + c.I23 * (N - n3), c.I23 * (Y - n2) + c.I33 * (N - n3))
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def pd_line_lanes(E0, h, n):
         """n RK4 steps of B = len(E0) PD closed loops in lock-step from the initial poses E0 (B, 3);
         returns (B, 9): final states and (sum e², max |e|, effort), as :func:`pd_line`."""
@@ -408,3 +435,76 @@ def _lanes(sincos):
 #: libm's (within ~1e-13 of it): what the lanes would gain without a vectorisable sine/cosine.
 pd_line_lanes_poly = _lanes(sincos)
 pd_line_lanes_libm = _lanes(sincos_libm)
+
+
+@intrinsic
+def column(typingctx, S, l, n):
+    """Column ``l`` of the 2-d array ``S`` as a tuple of its first ``n`` (a literal) entries: one
+    load each, no array view (a view counts references, which keeps a lane loop scalar)."""
+    if not isinstance(n, types.IntegerLiteral):
+        raise errors.RequireLiteralValue(n)
+    size = n.literal_value
+
+    def codegen(context, builder, sig, args):
+        ary = context.make_array(sig.args[0])(context, builder, args[0])
+        loads = [builder.load(cgutils.get_item_pointer(context, builder, sig.args[0], ary,
+                                                       [context.get_constant(types.intp, i), args[1]]))
+                 for i in range(size)]
+        return context.make_tuple(builder, sig.return_type, loads)
+    return types.UniTuple(S.dtype, size)(S, l, n), codegen
+
+
+@intrinsic
+def put_column(typingctx, S, l, values):
+    """Store the tuple ``values`` into the first entries of column ``l`` of ``S``."""
+    def codegen(context, builder, sig, args):
+        ary = context.make_array(sig.args[0])(context, builder, args[0])
+        for i in range(len(sig.args[2])):
+            builder.store(builder.extract_value(args[2], i),
+                          cgutils.get_item_pointer(context, builder, sig.args[0], ary,
+                                                   [context.get_constant(types.intp, i), args[1]]))
+        return context.get_dummy_value()
+    return types.none(S, l, values), codegen
+
+
+#: runs per block of the hand PTC-FTTCS + PTC-SMO lanes
+LANES = 8
+
+
+def _ptc_lanes(metrics, m0):
+    rows = 12 + len(m0)
+
+    @njit(cache=True, error_model="numpy")
+    def ptc_line_tv1_lanes(S0, h, n):
+        """n RK4 steps of B = LANES PTC-FTTCS + PTC-SMO closed loops in lock-step from the states
+        S0 (B, 12); returns (B, 12 + metrics), as :func:`ptc_line_tv1` for each row. B is a
+        constant and S on the stack: in a heap array of run-time width LLVM cannot tell the rows
+        apart and keeps the loop scalar ("unsafe dependent memory operations")."""
+        wide_vectors()
+        c = NUMBERS
+        B = LANES
+        S = stack_matrix(rows, LANES)
+        for l in range(B):
+            put_column(S, l, to_fixed_tuple(S0[l], 12) + m0)
+        for k in range(n):
+            t = k * h
+            for l in range(B):
+                sm = column(S, l, rows)
+                X, Y, N, p1, g1, m = ptc_law(sm[:12], k, t, h, sm[12:], True, metrics, c)
+                put_column(S, l, ptc_advance(sm[:12], t, h, X, Y, N, p1, g1, c) + m)
+        for l in range(B):
+            sm = column(S, l, rows)
+            put_column(S, l, sm[:12] + ptc_law(sm[:12], n, n * h, h, sm[12:], False, metrics, c)[5])
+        out = np.empty((B, rows))
+        for l in range(B):
+            for i in range(rows):
+                out[l, i] = S[i, l]
+        return out
+    return ptc_line_tv1_lanes
+
+
+#: lock-step PTC-FTTCS + PTC-SMO lanes (every number compiled in): with the lean metrics, the SIMD
+#: ceiling of this closed loop; with the simulator's (FULL_NAMES), the same outputs as usvtrack's
+#: lanes. Each row is bit-identical to the scalar loop's.
+ptc_line_tv1_lanes = _ptc_lanes(lean, LEAN0)
+ptc_line_tv1_lanes_full = _ptc_lanes(full, FULL0)

@@ -40,3 +40,19 @@ def test_the_numbers_array_is_the_named_tuple_in_order():
     c = hand_loops.NUMBERS
     inv = np.array([[c.I22, c.I23], [c.I23, c.I33]])
     np.testing.assert_allclose(m @ inv, np.eye(2), atol=1e-14)
+
+
+@pytest.mark.slow   # two compiles of about 45 s
+@pytest.mark.parametrize("lanes, scalar", [
+    (hand_loops.ptc_line_tv1_lanes, hand_loops.ptc_line_tv1),
+    (hand_loops.ptc_line_tv1_lanes_full, hand_loops.ptc_line_tv1_full)], ids=["lean", "full"])
+def test_ptc_lanes_give_each_run_the_scalar_loops_bits(lanes, scalar):
+    """The hand lock-step PTC-FTTCS + PTC-SMO lanes (the ceiling of the 2.5x batch target) compute
+    every run as the scalar hand loop does, bit for bit, the metrics included."""
+    S0 = np.zeros((hand_loops.LANES, 12))
+    S0[:, :3] = np.random.default_rng(5).uniform(-2.0, 2.0, (hand_loops.LANES, 3))
+    out = lanes(S0, bench.DT, 2000)
+    ref = np.array([scalar(s, bench.DT, 2000) for s in S0])
+    assert out.shape == ref.shape == (hand_loops.LANES, ref.shape[1])
+    assert np.isfinite(out[:, :12]).all() and len(set(out[:, 0])) == hand_loops.LANES
+    np.testing.assert_array_equal(out.view(np.int64), ref.view(np.int64))
