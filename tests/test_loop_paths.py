@@ -286,3 +286,54 @@ def test_unrolling_computes_what_the_loop_computes():
     exec(compile(tree, "<unrolled>", "exec"), space_unrolled)
     for x in (0.5, -3.0, 7.25):
         assert space_unrolled["f"](x, 4) == space_loop["f"](x, 4)
+
+
+def test_switches_and_table_exponents_are_compiled_in():
+    """A component's switches (entries of its parameter vector that pick a code path) and its
+    exponents whose value is in ``special.EXPONENTS`` are part of a specialised loop's structure:
+    the generated single-run loop and lane block store them as constants into their stack copies
+    of the parameters. An exponent outside the table stays a run-time value."""
+    from usvtrack.control.ptc_fttcs import CP_COMPENSATE, CP_RHO, CP_RHO_SW, CP_SWITCHING
+    from usvtrack.model import B_ORDER
+    from usvtrack.observe.ptc_smo import OP_SAME_SLOPE
+    from usvtrack.sim import special
+    from usvtrack.vessels.cybership2 import C13
+
+    def fixed(**controller):
+        return prepare(load_scenario(scenario_dict("line", "ptc_fttcs", controller_options=controller))).fixed
+
+    paper = dict(((j, i), v) for j, i, v in fixed())
+    assert paper[(2, CP_RHO)] == 0.5 and paper[(2, CP_RHO_SW)] == 1.0
+    assert paper[(2, CP_SWITCHING)] == 1.0 and paper[(2, CP_COMPENSATE)] == 1.0
+    assert paper[(0, B_ORDER)] == 0.0 and paper[(0, C13)] == 0.0 and paper[(3, OP_SAME_SLOPE)] == 1.0
+    other = dict(((j, i), v) for j, i, v in fixed(rho=0.3, rho_switch="off"))
+    assert (2, CP_RHO) not in other and other[(2, CP_RHO_SW)] == 1.0 and other[(2, CP_SWITCHING)] == 0.0
+
+    p = prepare(load_scenario(scenario_dict("line", "ptc_fttcs")))
+    struct = special.structure(p)
+    assert struct[6] == p.fixed
+    assert f"P[2][{CP_RHO}] = 0.5" in special.source(struct)
+    assert f"PL[2][{CP_RHO}, l] = 0.5" in special.lanes_source(struct, special._lane_shapes(p))
+    q = prepare(load_scenario(scenario_dict("line", "ptc_fttcs", controller_options={"rho_switch": "off"})))
+    assert special.key(p.functions, struct) != special.key(q.functions, special.structure(q))
+    assert B._structure(p) != B._structure(q)             # separate batch groups
+
+
+@pytest.mark.skipif(DISABLED, reason="the specialised loop needs the JIT")
+def test_compiled_in_switches_give_the_general_loops_bits():
+    """Runs whose switches take their other values (the paper's c13, an underactuated hull) get a
+    loop of their own, and it computes what the general loop does, alone and in a batch with a
+    run of the default switches."""
+    def scenario(**vessel):
+        return load_scenario(scenario_dict("ellipse", "pd", "tv1", t_end=0.3, dt=1e-3, log_every=3,
+                                           eta0=(0.4, -0.2, 0.3), vessel=vessel))
+
+    switched = scenario(c13_form="paper_table1", actuation="underactuated")
+    assert prepare(switched).fixed != prepare(scenario()).fixed
+    fast, slow = simulate(switched, loop="specialised"), simulate(switched, loop="generic")
+    for name in slow.columns:
+        np.testing.assert_array_equal(fast[name], slow[name], err_msg=name)
+    scs = [switched, scenario()]
+    many_fast, many_slow = B.simulate_many(scs, loop="specialised"), B.simulate_many(scs, loop="generic")
+    assert [strip_timing(m) for m in many_fast] == [strip_timing(m) for m in many_slow]
+    assert strip_timing(many_fast[0]) == strip_timing(slow.metrics)

@@ -147,8 +147,7 @@ def scalar_kernel(fn):
     re-type it at every call site (measured for :func:`usvtrack.trig.sincos`: the first compile of
     the general loop 90 s -> 127 s, the lanes 66 s -> 92 s; the loop runs as fast either way).
     LLVM may leave some calls (21 of ``sincos`` in the PTC-FTTCS + PTC-SMO lane block, which keep
-    its stage loop scalar); forcing them inline made those lanes slower (architecture.md, "Sine,
-    cosine and tanh")."""
+    its stage loop scalar); forcing them inline gained nothing (architecture.md, note 18)."""
     return numba.njit(**JIT_OPTIONS)(fn)
 
 

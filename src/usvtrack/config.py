@@ -269,10 +269,19 @@ class Component(metaclass=Checked):
         Name under which the class is registered (the ``kind`` value in a scenario file).
     summary : str
         One line shown by ``usvtrack list``.
+    switches : tuple of int
+        Entries of the component's packed parameter vector whose value picks a code path of its
+        kernels (a flag, an enumeration). Specialised loops and lock-step lanes compile their
+        values in (:func:`usvtrack.sim.special.compiled_in`).
+    exponents : tuple of int
+        Entries that are exponents of :func:`usvtrack.ops.fpow`, compiled in the same way where
+        their value is one of :data:`usvtrack.sim.special.EXPONENTS`.
     """
 
     kind: ClassVar[str] = ""
     summary: ClassVar[str] = ""
+    switches: ClassVar[tuple[int, ...]] = ()
+    exponents: ClassVar[tuple[int, ...]] = ()
 
     def __post_init__(self):
         hints = _hints(type(self))

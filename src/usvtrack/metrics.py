@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -55,6 +56,8 @@ TAU_AXES = ("u", "v", "r")
 @dataclass(frozen=True)
 class MetricsSpec(Component):
     """The ``[metrics]`` table: windows and thresholds of the run metrics."""
+
+    switches: ClassVar[tuple[int, ...]] = (1, 2)      # the numbers of thresholds (loop counts)
 
     after: float = option(5.0, "start of the window of the *_after_* metrics", unit="s", ge=0.0,
                           spec="§9.2")

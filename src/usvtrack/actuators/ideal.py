@@ -53,6 +53,8 @@ class Ideal(Actuators):
     def pack(self, vessel) -> np.ndarray:
         return np.array([vessel.actuation == "underactuated", *vessel.tau_max], dtype=float)
 
+    switches: ClassVar[tuple[int, ...]] = (0,)        # underactuated
+
     def tau_box(self, vessel) -> np.ndarray:
         """``vessel.tau_max``, with tau_v = 0 if underactuated."""
         box = np.array(vessel.tau_max, dtype=float)

@@ -70,6 +70,7 @@ class FTCFTTCS(Controller):
 
     kind: ClassVar[str] = "ftc_fttcs"
     summary: ClassVar[str] = "FTC-FTTCS fixed-time baseline (E40-E42, RECONSTRUCTED: [32] unavailable)"
+    exponents: ClassVar[tuple[int, ...]] = (0, 1, 4, 5)    # a, b, p_f, g_f (E40–E42)
     law: ClassVar = _law
     aux_labels: ClassVar[tuple[str, ...]] = ("s_x", "s_y", "s_psi")
     estimate_option: ClassVar[str] = "ftc_use_observer"

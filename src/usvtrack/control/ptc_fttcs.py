@@ -42,15 +42,14 @@ def _surface(e1, e2, rho, td2, xi_b):
     return e2 + k * (fpow(a, 1.0 - rho) + fpow(a, 1.0 + rho)) * sat(e1, xi_b), k
 
 
+#: Layout of ``cp`` (:meth:`PTCFTTCS.pack`): T_d2, the exponents, the layer widths, the switches.
+CP_TD2, CP_RHO, CP_RHO_SW, CP_XI_B, CP_XI_D, CP_DELTA_RHO, CP_EXACT, CP_SWITCHING, CP_COMPENSATE = range(9)
+
+
 @kernel
-def _axis(e1, e2, dd_ref, theta_hat, cp):
-    """(w, s_p, rho) for one axis, tau = B^-1 w (E34–E38)."""
-    td2, rho, rho_sw, xi_b, xi_d, delta_rho = cp[0], cp[1], cp[2], cp[3], cp[4], cp[5]
-    exact, switching, compensate = cp[6], cp[7], cp[8]
-    s, k = _surface(e1, e2, rho, td2, xi_b)
-    if switching != 0.0 and s != 0.0 and abs(e1) < delta_rho:   # E38
-        rho = rho_sw
-        s, k = _surface(e1, e2, rho, td2, xi_b)
+def _command(e1, e2, dd_ref, theta_hat, s, k, rho, cp):
+    """w of E37 for one axis at the surface value ``s`` of exponent ``rho`` (E35–E37)."""
+    xi_b, xi_d, exact, compensate = cp[CP_XI_B], cp[CP_XI_D], cp[CP_EXACT], cp[CP_COMPENSATE]
     a = abs(e1)
     if exact != 0.0 and a <= xi_b:                               # E36, inside the boundary layer
         g = ((2.0 - rho) * fpow(a, 1.0 - rho) + (2.0 + rho) * fpow(a, 1.0 + rho)) / xi_b
@@ -58,9 +57,22 @@ def _axis(e1, e2, dd_ref, theta_hat, cp):
         g = (1.0 - rho) * neg_pow(e1, rho) + (1.0 + rho) * fpow(a, rho)
     sa = abs(s)
     sat_s = sat(s, xi_b)
-    w = (dd_ref - compensate * theta_hat - k * g * e2
-         - k * (fpow(sa, 1.0 - rho) + fpow(sa, 1.0 + rho)) * sat_s - xi_d * sat_s)   # E37
-    return w, s, rho
+    return (dd_ref - compensate * theta_hat - k * g * e2
+            - k * (fpow(sa, 1.0 - rho) + fpow(sa, 1.0 + rho)) * sat_s - xi_d * sat_s)   # E37
+
+
+@kernel
+def _axis(e1, e2, dd_ref, theta_hat, cp):
+    """(w, s_p, rho) for one axis, tau = B^-1 w (E34–E38). Each exponent has its own evaluation
+    of E37 (not one evaluation at the switched exponent): where the exponents are compiled in
+    (:func:`usvtrack.sim.special.compiled_in`), each then has the powers of its exponent alone,
+    and lock-step lanes, which compute both sides of the switch, compute no general power."""
+    td2, rho, rho_sw, xi_b = cp[CP_TD2], cp[CP_RHO], cp[CP_RHO_SW], cp[CP_XI_B]
+    s, k = _surface(e1, e2, rho, td2, xi_b)
+    if cp[CP_SWITCHING] != 0.0 and s != 0.0 and abs(e1) < cp[CP_DELTA_RHO]:   # E38
+        s, k = _surface(e1, e2, rho_sw, td2, xi_b)
+        return _command(e1, e2, dd_ref, theta_hat, s, k, rho_sw, cp), s, rho_sw
+    return _command(e1, e2, dd_ref, theta_hat, s, k, rho, cp), s, rho
 
 
 @entry
@@ -81,7 +93,7 @@ CP_T, CP_C_FULL, CP_C_HALF, CP_BOX = 9, 10, 11, 12
 def _implicit_axis(e1, e2, cp):
     """(a, s) for one axis: the error acceleration eps1'' held over the next period and the
     discrete surface at the sample (docs/implicit.md I4–I7)."""
-    rho, xi_d = cp[1], cp[4]
+    rho, xi_d = cp[CP_RHO], cp[CP_XI_D]
     T, c_full, c_half = cp[CP_T], cp[CP_C_FULL], cp[CP_C_HALF]
     s = e2 + surface(e1, T, rho, c_half)                               # I4
     s_next = dead_zone(pt_step(s, rho, c_full), T * xi_d)              # I5
@@ -95,7 +107,7 @@ def _law_implicit(t, x, z, ref, theta_hat, cp, mp, tau, aux):
     a1, s1 = _implicit_axis(e1, d1, cp)
     a2, s2 = _implicit_axis(e2, d2, cp)
     a3, s3 = _implicit_axis(e3, d3, cp)
-    comp, rho = cp[8], cp[1]
+    comp, rho = cp[CP_COMPENSATE], cp[CP_RHO]
     t1, t2, t3 = apply_b_inv(x[2], a1 + ref[6] - comp * theta_hat[0], a2 + ref[7] - comp * theta_hat[1],
                              a3 + ref[8] - comp * theta_hat[2], mp)              # I7: B tau = w
     tau[0], tau[1], tau[2], _ = project_box(t1, t2, t3, cp[CP_BOX], cp[CP_BOX + 1], cp[CP_BOX + 2],
@@ -116,6 +128,8 @@ class PTCFTTCS(Controller):
     law: ClassVar = _law
     aux_labels: ClassVar[tuple[str, ...]] = ("s_x", "s_y", "s_psi", "rho_x", "rho_y", "rho_psi")
     estimate_option: ClassVar[str] = "ptc_compensate"
+    switches: ClassVar[tuple[int, ...]] = (CP_EXACT, CP_SWITCHING, CP_COMPENSATE)
+    exponents: ClassVar[tuple[int, ...]] = (CP_RHO, CP_RHO_SW)
 
     Td2: float = option(0.05, "predefined time T_d2 of the tracking loop", unit="s", gt=0.0,
                         spec="§6.6, Table 3")

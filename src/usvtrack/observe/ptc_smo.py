@@ -32,6 +32,11 @@ from ..trig import tanh
 from .base import OBSERVERS, Observer
 
 
+#: Layout of ``op`` (:meth:`PTCSMO.pack`): the gains, the slopes, the switches (the third term,
+#: the sign form, and whether the slope of x2_hat_dot is beta2's, so one tanh serves both terms).
+OP_A1, OP_A2, OP_A3SQ, OP_BETA1, OP_BETA2, OP_SLOPE1, OP_URED, OP_SIGN, OP_SAME_SLOPE = range(9)
+
+
 @kernel
 def _axis(e, bt, theta_hat, op):
     """(x2_hat_dot, theta_hat_dot) for one axis (E27/E28)."""
@@ -45,7 +50,7 @@ def _axis(e, bt, theta_hat, op):
         g = 1.0
     else:                              # E28
         s2 = tanh(beta2 * e)
-        s1 = s2 if slope1 == beta2 else tanh(slope1 * e)
+        s1 = s2 if op[OP_SAME_SLOPE] != 0.0 else tanh(slope1 * e)
         g = beta1
     dx2 = bt + theta_hat + a1 * (rt + a3sq * ae * rt) * s1
     if ured != 0.0:
@@ -108,6 +113,7 @@ class PTCSMO(Observer):
                                                "theta_hat_x", "theta_hat_y", "theta_hat_psi")
     theta_index: ClassVar[int] = 3
     obs: ClassVar = _obs
+    switches: ClassVar[tuple[int, ...]] = (OP_URED, OP_SIGN, OP_SAME_SLOPE)
 
     gamma: float = option(2.0, "gain base gamma", gt=0.0, spec="E29, Table 3")
     k: float = option(1.0, "constant k of alpha3 (0 <= k < gamma)", ge=0.0, spec="E29, Table 3")
@@ -163,7 +169,7 @@ class PTCSMO(Observer):
         beta2 = self.beta2_sign * self.beta2
         slope1 = beta2 if self.smo_delta1_tanh_slope == "beta2" else 1.0
         return np.array([a1, a2, a3 * a3, self.beta1, beta2, slope1, self.smo_third_term == "ured",
-                         self.smo_form == "sign"], dtype=float)
+                         self.smo_form == "sign", slope1 == beta2], dtype=float)
 
     def initial_state(self, eta0, nu0):
         """x2_hat(0) = R(psi0) nu0, theta_hat(0) = 0 (SPEC §3.3)."""

@@ -136,7 +136,7 @@ def _structure(p: Prepared):
     I[K.I_LOG_EVERY] = 0
     return (tuple(python(f) for f in p.functions), I.tobytes(), tuple(a.shape for a in p.S),
             tuple(a.shape for a in p.P), p.tableau[0].tobytes(), p.tableau[1].tobytes(),
-            signals.counts_of(p.Q))
+            signals.counts_of(p.Q), p.fixed)
 
 
 def simulate_many(scenarios: Sequence["Scenario"], *, threads: int | None = None,

@@ -58,6 +58,9 @@ class Prepared:
     functions: tuple
     state_labels: tuple[str, ...]
     labels: tuple[str, ...]
+    #: ``(j, i, value)`` of the entries ``P[j][i]`` that specialised loops compile in (switches
+    #: and table exponents: :func:`usvtrack.sim.special.compiled_in`)
+    fixed: tuple = ()
 
     @property
     def nzc(self) -> int:
@@ -127,13 +130,15 @@ def prepare(scenario: Scenario, *, width: int | None = None) -> Prepared:
     P = (vessel.pack(**obs.design()), act.pack(vessel), ctrl.pack_for(T, act.tau_box(vessel)),
          obs.pack(), sensors.pack(sim.dt), est.pack(T), env.pack(vessel, sim.dt), scenario.metrics.pack())
     P = tuple(np.ascontiguousarray(np.atleast_1d(a), dtype=float) for a in P)
+    from .special import compiled_in
+    fixed = compiled_in((vessel, act, ctrl, obs, sensors, est, env, scenario.metrics), P)
     t = METHODS[sim.method]
     state_labels = PLANT_LABELS + act.state_labels + ctrl.state_labels + obs.state_labels
     labels = K.log_labels(I, state_labels, ctrl.aux_labels, act.command_labels,
                           sensors_mod.MEASURED_LABELS, est.labels, env_mod.LOG_LABELS)
     return Prepared(scenario=scenario, S=S, P=P, Q=Q, I=I, n_steps=sim.n_steps, h=sim.dt,
                     tableau=(np.vstack([t.a, t.b]), t.c.copy()), functions=functions,
-                    state_labels=state_labels, labels=labels)
+                    state_labels=state_labels, labels=labels, fixed=fixed)
 
 
 @dataclass

@@ -104,6 +104,35 @@ STRUCTURAL = ("I_NZC", "I_NZO", "I_NXA", "I_NCMD", "I_NAUX", "I_THETA", "I_SAMPL
               "I_DIST")
 
 
+#: Exponents of :func:`usvtrack.ops.fpow` that a specialised loop compiles in: the multiples of
+#: 1/2 in [-2, 2], so that the laws' exponents derived from them (rho, 1 - rho, 1 + rho, rho - 1,
+#: -rho) fall in ``fpow``'s table of square roots and products and its general ``pow`` vanishes
+#: (a vector loop computes every branch of ``fpow`` it cannot rule out). Other values stay
+#: run-time values: one loop serves them all.
+EXPONENTS = tuple(0.5 * k for k in range(-4, 5))
+
+
+def compiled_in(owners, P) -> tuple:
+    """``(j, i, value)`` for the entries of the parameter vectors ``P`` (``P[j]`` packed by
+    ``owners[j]``) that a specialised loop compiles in: each component's ``switches`` (entries
+    that pick a code path) and those of its ``exponents`` whose value is in :data:`EXPONENTS`.
+    They are part of the loop's structure: runs that differ in one get loops of their own, and
+    the same values give the same code paths, so the same bits."""
+    out = []
+    for j, (owner, vec) in enumerate(zip(owners, P)):
+        out += [(j, i, float(vec[i])) for i in type(owner).switches]
+        out += [(j, i, float(vec[i])) for i in type(owner).exponents if float(vec[i]) in EXPONENTS]
+    return tuple(sorted(set(out)))
+
+
+def _fixing(fixed, target: str, lane: str = "") -> list[str]:
+    """Statements storing the compiled-in entries into the stack copies ``target[j]`` of the
+    parameter vectors (``lane``: the column index of the lanes' arrays). LLVM forwards a stored
+    constant to the loads that follow, so the branches on it fold."""
+    col = f", {lane}" if lane else ""
+    return [f"{target}[{j}][{i}{col}] = {value!r}" for j, i, value in fixed]
+
+
 def structure(p) -> tuple:
     """What a specialised loop is compiled for besides its kernels, from prepared run ``p``: the
     structural entries of ``I``, the Butcher tableau ``(AB, c)``, the term counts of the reference
@@ -116,7 +145,8 @@ def structure(p) -> tuple:
     every_step = (("I_M", 1),) if p.I[K.I_M] == 1 else ()     # the law at every step: see below
     return (tuple((name, int(p.I[getattr(K, name)])) for name in STRUCTURAL) + every_step,
             tuple(map(float, AB.ravel())), AB.shape, tuple(map(float, c)), signals.counts_of(p.Q),
-            (tuple(a.shape[0] for a in p.P), int(p.scenario.metrics.accumulator().shape[0])))
+            (tuple(a.shape[0] for a in p.P), int(p.scenario.metrics.accumulator().shape[0])),
+            p.fixed)
 
 
 def _signals_source(counts, cached: bool = True) -> str:
@@ -259,7 +289,7 @@ def _on_stack(fn: ast.FunctionDef, struct) -> None:
     at = fn.body.index(main)
     fn.body[at + 1:at + 1] = ast.parse("\n".join(copies(False) + ["return out_"])).body
     start = 1 if isinstance(fn.body[0], ast.Expr) else 0           # after the docstring
-    fn.body[start:start] = ast.parse("\n".join(pro + copies(True))).body
+    fn.body[start:start] = ast.parse("\n".join(pro + copies(True) + _fixing(struct[6], "P"))).body
 
 
 class _Unroll(ast.NodeTransformer):
@@ -388,7 +418,8 @@ def lanes_source(struct, shapes) -> str:
              tup(f"QL[{j}][:, :, l]" for j in range(len(Q))),
              tup(f"WL[{j}][:, l]" for j in range(len(W))), tup(f"KWL[{j}][:, :, l]" for j in range(len(KW)))]
     bodies += ["def soa_arrays():\n    return (" + ", ".join(arrays) + ")",
-               "def lane_views(l, SL, PL, QL, WL, KWL):\n    return (" + ", ".join(views) + ")",
+               "\n    ".join(["def lane_views(l, SL, PL, QL, WL, KWL):", *_fixing(struct[6], "PL", "l"),
+                           "return (" + ", ".join(views) + ")"]),
                _signals_source(struct[4], cached=False)]
     lines += [f"{c} = None" for c in COMPONENTS]
     return "\n".join(dict.fromkeys(lines)) + "\n\n\n" + "\n\n\n".join(bodies) + "\n"
