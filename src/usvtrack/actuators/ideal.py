@@ -49,11 +49,10 @@ class Ideal(Actuators):
     command_labels: ClassVar[tuple[str, ...]] = ("X_c", "Y_c", "N_c")
     allocate: ClassVar = allocate
     forces: ClassVar = forces
+    switches: ClassVar[tuple[int, ...]] = (0,)        # underactuated
 
     def pack(self, vessel) -> np.ndarray:
         return np.array([vessel.actuation == "underactuated", *vessel.tau_max], dtype=float)
-
-    switches: ClassVar[tuple[int, ...]] = (0,)        # underactuated
 
     def tau_box(self, vessel) -> np.ndarray:
         """``vessel.tau_max``, with tau_v = 0 if underactuated."""

@@ -120,8 +120,8 @@ def compiled_in(owners, P) -> tuple:
     the same values give the same code paths, so the same bits."""
     out = []
     for j, (owner, vec) in enumerate(zip(owners, P)):
-        out += [(j, i, float(vec[i])) for i in type(owner).switches]
-        out += [(j, i, float(vec[i])) for i in type(owner).exponents if float(vec[i]) in EXPONENTS]
+        out += [(j, i, float(vec[i])) for i in owner.switches]
+        out += [(j, i, float(vec[i])) for i in owner.exponents if float(vec[i]) in EXPONENTS]
     return tuple(sorted(set(out)))
 
 
