@@ -138,3 +138,41 @@ def test_stack_arrays_start_on_a_cache_line():
 
     assert STACK_ALIGN == 64
     assert offsets() == (0,) * 7
+
+
+def test_a_compile_optimised_twice_runs_the_pipeline_twice_and_restores_it(monkeypatch):
+    """``compiled(..., twice=True)`` (the lanes' compile) runs LLVM's module pipeline twice for
+    each library it finalises, gives the same function, and leaves Numba's pipeline as it was,
+    also when the compile fails."""
+    from numba import float64
+    from numba.core.codegen import CPUCodeLibrary
+
+    from usvtrack._jit import compiled
+
+    original = CPUCodeLibrary._optimize_final_module
+    finalised = []
+
+    def counting(self):
+        finalised.append(self.name)
+        original(self)
+
+    monkeypatch.setattr(CPUCodeLibrary, "_optimize_final_module", counting)
+
+    def affine(x):
+        return 2.0 * x + 1.0
+
+    once = compiled(numba.njit(affine), float64(float64))
+    n_once = len(finalised)
+    finalised.clear()
+    twice = compiled(numba.njit(affine), float64(float64), twice=True)
+    assert n_once >= 1 and len(finalised) == 2 * n_once
+    assert len(set(finalised)) == n_once                 # each library twice
+    assert twice(3.0) == once(3.0) == 7.0
+    assert CPUCodeLibrary._optimize_final_module is counting
+
+    def broken(x):
+        return x.no_such_attribute
+
+    with pytest.raises(numba.core.errors.TypingError):
+        compiled(numba.njit(broken), float64(float64), twice=True)
+    assert CPUCodeLibrary._optimize_final_module is counting

@@ -115,6 +115,17 @@ def test_vectorised_and_scalar_loops_agree_bit_for_bit():
     assert np.array_equal(s1, s2) and np.array_equal(c1, c2)
 
 
+@pytest.mark.skipif(DISABLED, reason="an LLVM attribute")
+def test_sincos_is_marked_to_be_inlined_into_every_caller():
+    """``sincos`` carries ``alwaysinline`` (_jit.inline_everywhere): LLVM's cost model left 21 calls
+    of it in the PTC-FTTCS + PTC-SMO lanes (architecture.md, note 19)."""
+    trig.sincos(0.5)
+    ir = next(iter(trig.sincos.inspect_llvm().values()))
+    group = re.search(r"^define [^\n]*sincos[^\n]*#(\d+)", ir, re.M).group(1)
+    attributes = dict(re.findall(r"^attributes #(\d+) = \{([^}]*)\}", ir, re.M))
+    assert "alwaysinline" in attributes[group].split()
+
+
 # -- tanh (T4-T6)
 
 def _signed_log_uniform(lo, hi, n, seed):

@@ -12,6 +12,7 @@ All kernels run unchanged under ``NUMBA_DISABLE_JIT=1`` (plain Python, for debug
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
 import os
@@ -146,8 +147,9 @@ def scalar_kernel(fn):
     no arrays there is no reference counting to save, and Numba's IR inlining would copy and
     re-type it at every call site (measured for :func:`usvtrack.trig.sincos`: the first compile of
     the general loop 90 s -> 127 s, the lanes 66 s -> 92 s; the loop runs as fast either way).
-    LLVM may leave some calls (21 of ``sincos`` in the PTC-FTTCS + PTC-SMO lane block, which keep
-    its stage loop scalar); forcing them inline gained nothing (architecture.md, note 18)."""
+    Its cost model may leave calls (21 of ``sincos`` in the PTC-FTTCS + PTC-SMO lane block, around
+    which the vectoriser then works): :func:`usvtrack.trig.sincos` is therefore marked to be
+    inlined everywhere (:data:`inline_everywhere`; architecture.md, note 19)."""
     return numba.njit(**JIT_OPTIONS)(fn)
 
 
@@ -172,17 +174,51 @@ def entry(fn=None, *, parallel: bool = False, nrt: bool | None = None):
     return wrap(fn) if fn is not None else wrap
 
 
-def compiled(dispatcher, signature, *, frozen: bool = False):
+@contextlib.contextmanager
+def optimised_twice():
+    """Meanwhile, each library that Numba finalises runs its LLVM module pipeline (Numba's cheap
+    pass, then the full one) twice.
+
+    Numba optimises a library once, after linking in the libraries it calls; the copy of a callee
+    that it links into a caller's library is optimised there a second time. A process that
+    compiles a caller runs the callee's own, once-optimised library; a process that loads the
+    caller from the disk cache runs the copy. For the lock-step lanes' ``lane_block`` the two
+    differ: the second optimisation simplifies what the first vectorised (PTC-FTTCS + PTC-SMO:
+    6544 instructions per 8-lane step once, 4618 twice; architecture.md, note 19). Optimised
+    twice, the process that compiles the lanes runs them as fast as those that load them.
+    Numba's private ``CPUCodeLibrary._optimize_final_module`` is wrapped for the duration (under
+    the compile lock); a Numba without it is left as it is."""
+    from numba.core import codegen
+    library = getattr(codegen, "CPUCodeLibrary", None)
+    once = getattr(library, "_optimize_final_module", None)
+    if once is None:
+        yield
+        return
+
+    def twice(self):
+        once(self)
+        once(self)
+
+    library._optimize_final_module = twice
+    try:
+        yield
+    finally:
+        library._optimize_final_module = once
+
+
+def compiled(dispatcher, signature, *, frozen: bool = False, twice: bool = False):
     """Return ``dispatcher`` compiled for ``signature`` (once per process; a no-op without JIT).
 
     ``frozen=True`` forbids any further specialisation, so a call with mismatching argument types
-    fails loudly instead of silently compiling (and caching) a second variant.
+    fails loudly instead of silently compiling (and caching) a second variant. ``twice=True``:
+    LLVM optimises the libraries of this compile twice (:func:`optimised_twice`).
     """
     if DISABLED:
         return dispatcher
     with _lock:
         if signature.args not in dispatcher.overloads:
-            dispatcher.compile(signature)
+            with optimised_twice() if twice else contextlib.nullcontext():
+                dispatcher.compile(signature)
         if frozen:
             dispatcher.disable_compile()
     return dispatcher
@@ -244,29 +280,45 @@ def _stack_intrinsics():
 stack_vector, stack_matrix, stack_tensor = _stack_intrinsics()
 
 
-def _wide_vectors_intrinsic():
-    """``wide_vectors()``: LLVM may vectorise the compiled function that calls it with the
-    machine's widest vectors. On CPUs with AVX-512 LLVM's loop vectoriser otherwise stops at
-    256 bits (its ``prefer-256-bit`` tuning); the function attribute ``"prefer-vector-width"="512"``
-    lifts that for this function alone (Clang's ``-mprefer-vector-width``; elsewhere the widest
-    vectors are smaller and it changes nothing). The width changes how many lanes one instruction
-    takes, not what a lane computes. Outside the JIT it does nothing."""
-    from numba.extending import intrinsic
+def _attribute_intrinsic(attribute: str):
+    """A function of no arguments that, compiled, sets the LLVM function attribute ``attribute``
+    on the compiled function that calls it (inlined there by Numba, so that the attribute lands
+    on the caller); in plain Python it does nothing."""
+
+    def mark():
+        return None
+
+    if DISABLED:
+        return mark
+    from numba.extending import intrinsic, overload
 
     @intrinsic
-    def wide_vectors(typingctx):
+    def set_attribute(typingctx):
         def codegen(context, builder, sig, args):
             # llvmlite's attribute set admits only flag attributes; a key-value attribute is
             # written as its text, which the IR takes as it is
-            set.add(builder.function.attributes, '"prefer-vector-width"="512"')
+            set.add(builder.function.attributes, attribute)
             return context.get_dummy_value()
 
         return types.none(), codegen
 
-    return wide_vectors
+    @overload(mark, inline="always")
+    def compiled_mark():
+        return lambda: set_attribute()
+
+    return mark
 
 
-wide_vectors = _wide_vectors_intrinsic() if not DISABLED else (lambda: None)
+#: ``wide_vectors()``: LLVM may vectorise the compiled function that calls it with the machine's
+#: widest vectors. On CPUs with AVX-512 LLVM's loop vectoriser otherwise stops at 256 bits (its
+#: ``prefer-256-bit`` tuning); the function attribute ``"prefer-vector-width"="512"`` lifts that
+#: for this function alone (Clang's ``-mprefer-vector-width``; elsewhere the widest vectors are
+#: smaller and it changes nothing). The width changes how many lanes one instruction takes, not
+#: what a lane computes.
+wide_vectors = _attribute_intrinsic('"prefer-vector-width"="512"')
+#: ``inline_everywhere()``: LLVM inlines the compiled function that calls it into each caller
+#: (``alwaysinline``), whatever its cost model says (:func:`scalar_kernel`).
+inline_everywhere = _attribute_intrinsic("alwaysinline")
 
 
 def pow2(k):

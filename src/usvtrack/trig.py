@@ -39,7 +39,7 @@ from fractions import Fraction
 
 import numpy as np
 
-from ._jit import kernel, pow2, scalar_kernel
+from ._jit import inline_everywhere, kernel, pow2, scalar_kernel
 
 #: pi/2 = PIO2_1 + PIO2_2 + PIO2_2T (fdlibm e_rem_pio2.c: pio2_1, pio2_2, pio2_2t).
 PIO2_1 = 1.57079632673412561417e+00
@@ -58,6 +58,7 @@ _C4, _C5, _C6 = -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.1359
 @scalar_kernel
 def sincos(x):
     """``(sin x, cos x)`` of a float ``x`` (rad), T1–T3."""
+    inline_everywhere()
     q = np.floor(x * (2.0 / math.pi) + 0.5)
     r = ((x - q * PIO2_1) - q * PIO2_2) - q * PIO2_2T                           # T1
     z = r * r

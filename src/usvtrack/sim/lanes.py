@@ -24,7 +24,8 @@ is repeated in the spare lanes and its copies are discarded.
 Which runs: asked for with ``loop="lanes"`` (measured: about 4x the specialised scalar batch for
 PD, about 2.7x for PTC-FTTCS + PTC-SMO, whose switches and exponents the block has compiled in,
 so that it computes neither the other options' code nor libm's ``pow``: architecture.md, note 18;
-a compile of 1-6 minutes), or with
+a compile of 1-10 minutes, optimised twice so that the compiling process runs them as fast as
+the processes that load them: note 19), or with
 ``"auto"`` once compiled or where the work pays for the compile
 (:func:`usvtrack.sim.special.use_lanes`, :func:`usvtrack.sim.special.lanes_pay`);
 the continuous loop only (the paper's ideal timing: no ``rate``, ``delay`` or sensors, so the law

@@ -503,7 +503,8 @@ def lanes(p):
             mod.lane_block = entry(mod.lane_block)    # compiled on its own: no parfor pass over it
             mod.run_lanes = entry(parallel=True, nrt=False)(mod.run_lanes)
             _loaded[name] = mod
-    return compiled(mod.run_lanes, _signature(B.BATCH_SIG), frozen=True)
+    # optimised twice: the compiling process then runs what a process loading the cache runs
+    return compiled(mod.run_lanes, _signature(B.BATCH_SIG), frozen=True, twice=True)
 
 
 def is_cached(functions, struct, function: str = "run") -> bool:
@@ -575,11 +576,10 @@ def lanes_pay(p) -> bool:
     """Whether "auto" compiles the lock-step lanes for a large batch of runs shaped like prepared
     run ``p`` (:data:`AUTO_LANE_STEPS`): when the stage derivatives are the plant's and the
     actuators' alone (no controller or observer state), which is plain arithmetic and vectorises
-    whole (PD: about 3x the scalar batch). With controller or observer states the lanes' loops
-    stayed scalar where measured (PTC-FTTCS + PTC-SMO: its law calls libm's ``pow``, and LLVM
-    leaves calls of ``trig.sincos`` in its stage loop): 1.4-1.8x the scalar batch for a compile of
-    about 6 minutes, and other laws were not measured
-    (architecture.md, performance note 15); "auto" takes such lanes only once they are compiled."""
+    whole (PD: about 3x the scalar batch). With controller or observer states the compile is long
+    (PTC-FTTCS + PTC-SMO: about 2.7x the scalar batch, architecture.md, notes 18 and 19, for a
+    compile of 5-10 minutes, more than 2e9 run-steps of the scalar batch's work would save), and
+    other laws were not measured; "auto" takes such lanes only once they are compiled."""
     return int(p.I[K.I_NZC]) == 0 and int(p.I[K.I_NZO]) == 0
 
 
