@@ -118,9 +118,13 @@ def test_vectorised_and_scalar_loops_agree_bit_for_bit():
 @pytest.mark.skipif(DISABLED, reason="an LLVM attribute")
 def test_sincos_is_marked_to_be_inlined_into_every_caller():
     """``sincos`` carries ``alwaysinline`` (_jit.inline_everywhere): LLVM's cost model left 21 calls
-    of it in the PTC-FTTCS + PTC-SMO lanes (architecture.md, note 19)."""
-    trig.sincos(0.5)
-    ir = next(iter(trig.sincos.inspect_llvm().values()))
+    of it in the PTC-FTTCS + PTC-SMO lanes (architecture.md, note 19). Compiled afresh: ``sincos``
+    is cached, and code loaded from the disk cache (another test or worker may have written it) has
+    no IR text."""
+    options = {k: v for k, v in trig.sincos.targetoptions.items() if k not in ("cache", "nopython")}
+    sincos = njit(**options)(trig.sincos.py_func)
+    sincos(0.5)
+    ir = next(iter(sincos.inspect_llvm().values()))
     group = re.search(r"^define [^\n]*sincos[^\n]*#(\d+)", ir, re.M).group(1)
     attributes = dict(re.findall(r"^attributes #(\d+) = \{([^}]*)\}", ir, re.M))
     assert "alwaysinline" in attributes[group].split()
