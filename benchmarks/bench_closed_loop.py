@@ -180,16 +180,19 @@ def check_same(sc, hand, eta0, n, states):
     theirs = list(out[:states])
     um = res.metrics
     for key, names in (("iae", "iae"), ("itae", "itae"), ("peak_tau", "peak"), ("tau_total_variation", "tv"),
-                       ("peak_tau_after_5s", "peak_after"), ("max_error_after_5s", "me")):
+                       ("peak_tau_after_5s", "peak_after"), ("max_error_after_5s", "me"),
+                       ("final_error", "final"), ("peak_tau_commanded", "peak_c")):
         ours += list(um[key].values())
         theirs += [m[f"{names}{i}"] for i in (1, 2, 3)]
-    ours += [um["energy"], um["control_effort"]] + list(um["rms_error_after_5s"].values())
-    theirs += [m["energy"], m["effort"]] + [np.sqrt(m[f"se{i}"] / m["n_after"]) for i in (1, 2, 3)]
+    ours += [um["energy"], um["control_effort"], um["saturated_fraction"]] + list(um["rms_error_after_5s"].values())
+    theirs += [m["energy"], m["effort"], 0.0] + [np.sqrt(m[f"se{i}"] / m["n_after"]) for i in (1, 2, 3)]
+    ours += [n * DT, n * DT]                      # the time applied, and the last sample's
+    theirs += [m["applied_time"], m["t_last"]]
     settle = [um["settling_time"][k] for k in ("0.1", "0.01", "0.001")]
-    their_settle = [_settling(m[f"settle{i}"], n * DT) for i in (1, 2, 3)]
+    their_settle = [_settling(m[f"settle{i}"], m["t_last"]) for i in (1, 2, 3)]
     if states == 12:
         settle += [um["observer_settling_time"][k] for k in ("1", "0.1")]
-        their_settle += [_settling(m[f"obs_settle{i}"], n * DT) for i in (1, 2)]
+        their_settle += [_settling(m[f"obs_settle{i}"], m["t_last"]) for i in (1, 2)]
         ours.append(um["observer_max_error_after_5s"])
         theirs.append(m["obs_max"])
     ours, theirs = np.array(ours, dtype=float), np.array(theirs, dtype=float)

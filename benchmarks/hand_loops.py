@@ -125,12 +125,14 @@ nan = math.nan
 LEAN0 = (0.0, 0.0, 0.0)
 #: settle (3), observer settle (2), samples after T_AFTER, sum e² (3), max |e| (3), observer max,
 #: effort, peak tau (3), peak tau after (3), total variation (3), previous tau (3), energy, IAE
-#: (3), ITAE (3)
-FULL0 = (nan, nan, nan, nan, nan) + (0.0,) * 28
+#: (3), ITAE (3), time of the last sample, final error (3), peak commanded tau (3), applied time.
+#: The simulator's saturated time is zero here (ideal actuators never saturate): no entry.
+FULL0 = (nan, nan, nan, nan, nan) + (0.0,) * 36
 FULL_NAMES = ("settle1", "settle2", "settle3", "obs_settle1", "obs_settle2", "n_after", "se1",
               "se2", "se3", "me1", "me2", "me3", "obs_max", "effort", "peak1", "peak2", "peak3",
               "peak_after1", "peak_after2", "peak_after3", "tv1", "tv2", "tv3", "prev1", "prev2",
-              "prev3", "energy", "iae1", "iae2", "iae3", "itae1", "itae2", "itae3")
+              "prev3", "energy", "iae1", "iae2", "iae3", "itae1", "itae2", "itae3", "t_last",
+              "final1", "final2", "final3", "peak_c1", "peak_c2", "peak_c3", "applied_time")
 
 
 @njit(inline="always")
@@ -145,7 +147,8 @@ def lean(m, k, t, h, e1, e2, e3, X, Y, N, u, v, r, obs_err, applied, c):
 @njit(inline="always")
 def full(m, k, t, h, e1, e2, e3, X, Y, N, u, v, r, obs_err, applied, c):
     (s1, s2, s3, o1, o2, na, q1, q2, q3, x1, x2, x3, om, eff, p1, p2, p3, a1, a2, a3,
-     v1, v2, v3, t1, t2, t3, en, i1, i2, i3, j1, j2, j3) = m
+     v1, v2, v3, t1, t2, t3, en, i1, i2, i3, j1, j2, j3, tl, f1, f2, f3, g1, g2, g3, ta) = m
+    tl, f1, f2, f3 = t, e1, e2, e3
     b1, b2, b3 = abs(e1), abs(e2), abs(e3)
     emax = max(b1, b2, b3)
     s1, s2, s3 = (t if emax >= c.EPS1 else s1), (t if emax >= c.EPS2 else s2), (t if emax >= c.EPS3 else s3)
@@ -162,6 +165,8 @@ def full(m, k, t, h, e1, e2, e3, X, Y, N, u, v, r, obs_err, applied, c):
         eff += (X * X + Y * Y + N * N) * h
         c1, c2, c3 = abs(X), abs(Y), abs(N)
         p1, p2, p3 = max(p1, c1), max(p2, c2), max(p3, c3)
+        g1, g2, g3 = max(g1, c1), max(g2, c2), max(g3, c3)       # tau_c = tau: ideal actuators
+        ta += h
         if late:
             a1, a2, a3 = max(a1, c1), max(a2, c2), max(a3, c3)
         if k > 0:
@@ -172,7 +177,7 @@ def full(m, k, t, h, e1, e2, e3, X, Y, N, u, v, r, obs_err, applied, c):
         i1, i2, i3 = i1 + b1, i2 + b2, i3 + b3
         j1, j2, j3 = j1 + t * b1, j2 + t * b2, j3 + t * b3
     return (s1, s2, s3, o1, o2, na, q1, q2, q3, x1, x2, x3, om, eff, p1, p2, p3, a1, a2, a3,
-            v1, v2, v3, t1, t2, t3, en, i1, i2, i3, j1, j2, j3)
+            v1, v2, v3, t1, t2, t3, en, i1, i2, i3, j1, j2, j3, tl, f1, f2, f3, g1, g2, g3, ta)
 
 
 @njit(inline="always")

@@ -56,3 +56,17 @@ def test_ptc_lanes_give_each_run_the_scalar_loops_bits(lanes, scalar):
     assert out.shape == ref.shape == (hand_loops.LANES, ref.shape[1])
     assert np.isfinite(out[:, :12]).all() and len(set(out[:, 0])) == hand_loops.LANES
     np.testing.assert_array_equal(out.view(np.int64), ref.view(np.int64))
+
+
+def test_the_pd_hand_loop_computes_usvtracks_trajectory_and_every_metric():
+    """The yardstick does the simulator's work: the same final state and every metric the
+    simulator accumulates (``check_same``: relative 1e-9, settling times within 1.5 steps),
+    and the check fails when the hand loop computes another closed loop."""
+    pd, _ = bench.scenarios(1.0)
+    sc = pd.updated({"initial.eta": list(ETA0)})
+    bench.check_same(sc, bench.hand_pd, ETA0, 60_000, 6)
+    other = hand_loops.NUMBERS_ARRAY.copy()
+    other[hand_loops.Numbers._fields.index("KP1")] *= 1.01
+    stiffer = lambda eta0, n: bench.hand_pd(eta0, n, hand_loops.pd_line_full_valued, other)  # noqa: E731
+    with pytest.raises(SystemExit, match="disagree"):
+        bench.check_same(sc, stiffer, ETA0, 60_000, 6)
