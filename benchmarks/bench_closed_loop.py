@@ -184,10 +184,10 @@ def check_same(sc, hand, eta0, n, states):
                        ("final_error", "final"), ("peak_tau_commanded", "peak_c")):
         ours += list(um[key].values())
         theirs += [m[f"{names}{i}"] for i in (1, 2, 3)]
-    ours += [um["energy"], um["control_effort"], um["saturated_fraction"]] + list(um["rms_error_after_5s"].values())
-    theirs += [m["energy"], m["effort"], 0.0] + [np.sqrt(m[f"se{i}"] / m["n_after"]) for i in (1, 2, 3)]
-    ours += [n * DT, n * DT]                      # the time applied, and the last sample's
-    theirs += [m["applied_time"], m["t_last"]]
+    ours += [um["energy"], um["control_effort"]] + list(um["rms_error_after_5s"].values())
+    theirs += [m["energy"], m["effort"]] + [np.sqrt(m[f"se{i}"] / m["n_after"]) for i in (1, 2, 3)]
+    ours += [um["saturated_fraction"], n * DT, n * DT]       # ideal actuators: never saturated
+    theirs += [0.0, m["applied_time"], m["t_last"]]
     settle = [um["settling_time"][k] for k in ("0.1", "0.01", "0.001")]
     their_settle = [_settling(m[f"settle{i}"], m["t_last"]) for i in (1, 2, 3)]
     if states == 12:
