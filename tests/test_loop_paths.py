@@ -337,3 +337,20 @@ def test_compiled_in_switches_give_the_general_loops_bits():
     many_fast, many_slow = B.simulate_many(scs, loop="specialised"), B.simulate_many(scs, loop="generic")
     assert [strip_timing(m) for m in many_fast] == [strip_timing(m) for m in many_slow]
     assert strip_timing(many_fast[0]) == strip_timing(slow.metrics)
+
+
+@pytest.mark.parametrize("log_every, chunk", [(1, 97), (7, 97), (7, 10**6), (100, 33), (499, 250)])
+def test_log_rows_fall_on_multiples_of_log_every_whatever_the_chunks(log_every, chunk, monkeypatch):
+    """The log rows are the steps 0, log_every, 2 log_every, ... and the final sample, whatever
+    the chunks (a chunk may start between two rows), and a chunked run logs what one call does."""
+    import importlib
+
+    sim_mod = importlib.import_module("usvtrack.sim.simulate")   # (the package exports the function)
+    sc = load_scenario(scenario_dict("line", "pd", t_end=1.0, dt=1e-3, log_every=log_every))
+    whole = simulate(sc)
+    monkeypatch.setattr(sim_mod, "CHUNK", chunk)
+    chunked = simulate(sc)
+    steps = list(range(0, 1001, log_every)) + ([1000] if 1000 % log_every else [])
+    np.testing.assert_allclose(whole["t"], np.array(steps) * 1e-3, rtol=0, atol=1e-12)
+    for name in whole.columns:
+        assert np.array_equal(whole[name], chunked[name], equal_nan=True), name
