@@ -187,3 +187,32 @@ def test_non_positive_definite_mass_rejected(overrides):
 def test_unknown_override_name_rejected():
     with pytest.raises(ConfigError, match="did you mean 'Xuu'"):
         Cybership2(overrides={"Xuuv": 1.0})
+
+
+def test_surge_decoupling_is_read_from_the_mass_matrix():
+    """mp[DECOUPLED] is 1 where M (and so M^-1) has no surge-sway or surge-yaw entry: Cybership II
+    and the Otter with its payload on the centre line; 0 for an Otter loaded off it (y_g != 0)."""
+    from usvtrack.model import DECOUPLED
+    from usvtrack.vessels.otter import Otter
+
+    assert Cybership2().pack()[DECOUPLED] == 1.0
+    assert Otter().pack()[DECOUPLED] == 1.0
+    off = Otter(payload_position=(0.05, 0.2, -0.35))
+    assert off.mass_matrix()[0, 2] != 0.0 and off.pack()[DECOUPLED] == 0.0
+
+
+@given(st.lists(st.floats(-1e3, 1e3), min_size=3, max_size=3), st.sampled_from([0.0, 0.2]))
+def test_matvec_is_the_matrix_product_with_and_without_decoupling(v, y_payload):
+    """Both paths of ``matvec`` give M v and M^-1 v (the decoupled one skips exact zeros only)."""
+    from usvtrack._jit import python
+    from usvtrack.model import DECOUPLED, MINV, M_, matvec
+    from usvtrack.vessels.otter import Otter
+
+    vessel = Otter(payload_position=(0.05, y_payload, -0.35))
+    mp, M = vessel.pack(), vessel.mass_matrix()
+    for off, A in ((M_, M), (MINV, np.linalg.inv(M))):
+        got = np.array(python(matvec)(mp, off, *v))
+        np.testing.assert_allclose(got, A @ np.array(v), rtol=1e-12, atol=1e-9)
+        full = mp.copy()
+        full[DECOUPLED] = 0.0            # the general path gives the same values
+        assert np.array_equal(np.array(python(matvec)(full, off, *v)), got)

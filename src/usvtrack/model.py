@@ -17,6 +17,7 @@ The model vector ``mp`` that every kernel receives starts with a head common to 
     mp[N_HAT:+3]      C(nu^) nu^ + D(nu^) nu^ at the controller's state nu^   } refreshed by the loop
     mp[C_HAT:+9]      C(nu^), row-major                                       } at every control
     mp[D_HAT:+9]      D(nu^), row-major                                       } instant
+    mp[DECOUPLED]     1 when M and M^-1 decouple surge from sway and yaw, else 0
     mp[HEAD:]         the vessel's own coefficients
 
 The kernels are written on scalars; their plain-Python functions (``.py_func``) serve set-up code
@@ -37,7 +38,8 @@ B_ORDER = 18
 N_HAT = 19
 C_HAT = 22
 D_HAT = 31
-HEAD = 40
+DECOUPLED = 40
+HEAD = 41
 
 INPUT_MATRIX_ORDERS = ("R_Minv", "Minv_R")
 
@@ -48,6 +50,8 @@ def pack_head(M: np.ndarray, input_matrix_order: str = "R_Minv") -> np.ndarray:
     mp[M_:M_ + 9] = M.ravel()
     mp[MINV:MINV + 9] = np.linalg.inv(M).ravel()
     mp[B_ORDER] = INPUT_MATRIX_ORDERS.index(input_matrix_order)
+    mp[DECOUPLED] = float(all(A[0, 1] == A[0, 2] == A[1, 0] == A[2, 0] == 0.0
+                              for A in (M, np.linalg.inv(M))))
     return mp
 
 
@@ -77,7 +81,14 @@ def skew(r, a, b, c):
 
 @kernel
 def matvec(mp, off, a, b, c):
-    """The 3x3 matrix stored row-major at ``mp[off:off+9]`` times (a, b, c)."""
+    """M (``off = M_``) or M^-1 (``off = MINV``), stored row-major at ``mp[off:off+9]``, times
+    (a, b, c). Where surge is decoupled (``mp[DECOUPLED]``: a hull symmetric about its centre plane
+    with y_g = 0, Fossen 2021 §6.3) the four zero entries are not multiplied: the same value but
+    for the sign of a zero, and a vessel's specialised loops have the switch compiled in."""
+    if mp[DECOUPLED] != 0.0:
+        return (mp[off] * a,
+                mp[off + 4] * b + mp[off + 5] * c,
+                mp[off + 7] * b + mp[off + 8] * c)
     return (mp[off] * a + mp[off + 1] * b + mp[off + 2] * c,
             mp[off + 3] * a + mp[off + 4] * b + mp[off + 5] * c,
             mp[off + 6] * a + mp[off + 7] * b + mp[off + 8] * c)
@@ -174,4 +185,4 @@ def body_velocity(psi, deta):
 
 __all__ = ["rot", "rot_t", "skew", "matvec", "cd_apply", "accelerations", "disturb", "apply_b",
            "apply_b_inv", "computed_torque", "lumped_disturbance", "body_velocity", "pack_head",
-           "M_", "MINV", "B_ORDER", "N_HAT", "C_HAT", "D_HAT", "HEAD", "INPUT_MATRIX_ORDERS"]
+           "M_", "MINV", "B_ORDER", "N_HAT", "C_HAT", "D_HAT", "DECOUPLED", "HEAD", "INPUT_MATRIX_ORDERS"]

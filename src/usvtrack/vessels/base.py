@@ -24,7 +24,7 @@ from typing import ClassVar, Literal
 import numpy as np
 
 from ..config import Component, Registry, Vec3, option
-from ..model import B_ORDER, pack_head
+from ..model import B_ORDER, DECOUPLED, pack_head
 
 VESSELS = Registry("vessel", "vessel model", kind_key="model", default="cybership2")
 
@@ -52,7 +52,7 @@ class Vessel(Component):
 
     hydro: ClassVar = None
     matrices: ClassVar = None
-    switches: ClassVar[tuple[int, ...]] = (B_ORDER,)
+    switches: ClassVar[tuple[int, ...]] = (B_ORDER, DECOUPLED)
 
     actuation: Literal["full", "underactuated"] = option(
         "full", "'underactuated' sets tau_v = 0 after the control law (ideal actuators)", spec="§2.3")

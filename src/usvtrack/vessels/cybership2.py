@@ -15,7 +15,7 @@ from .._jit import entry, kernel
 from ..actuators.cybership2 import Cybership2Thrusters
 from ..config import option
 from ..errors import UnknownFieldError
-from ..model import B_ORDER, HEAD, M_
+from ..model import B_ORDER, DECOUPLED, HEAD, M_
 from .base import VESSELS, Geometry, Vessel
 
 # Parameter sets (SPEC §2.2). Names: X_{|u|u} -> "Xuu", Y_{|r|v} -> "Yrv", X_{\dot u} -> "Xudot".
@@ -115,7 +115,7 @@ class Cybership2(Vessel):
     summary: ClassVar[str] = "Cybership II 3-DOF model (m = 23.8 kg, L = 1.255 m)"
     hydro: ClassVar = hydro
     matrices: ClassVar = matrices
-    switches: ClassVar[tuple[int, ...]] = (B_ORDER, C13)
+    switches: ClassVar[tuple[int, ...]] = (B_ORDER, DECOUPLED, C13)
 
     params: Literal["paper_table2", "skjetne", "paper_literal_signs"] = option(
         "paper_table2", "parameter set", spec="§2.2 model_params")

@@ -18,7 +18,7 @@ import numpy as np
 
 from .._jit import entry, kernel
 from ..config import Vec3, option
-from ..model import B_ORDER, HEAD
+from ..model import B_ORDER, DECOUPLED, HEAD
 from ..actuators.otter import OtterThrusters
 from .base import VESSELS, Geometry, Vessel
 
@@ -140,7 +140,7 @@ class Otter(Vessel):
     summary: ClassVar[str] = "Maritime Robotics Otter USV, 3 DOF of MSS otter.m (L = 2.0 m, 55 kg + payload)"
     hydro: ClassVar = hydro
     matrices: ClassVar = matrices
-    switches: ClassVar[tuple[int, ...]] = (B_ORDER, MUNK)
+    switches: ClassVar[tuple[int, ...]] = (B_ORDER, DECOUPLED, MUNK)
 
     payload_mass: float = option(25.0, "payload mass m_p (otter.m input mp, 0-45 kg)", unit="kg",
                                  ge=0.0, le=MAX_PAYLOAD, spec="docs/vessels.md V2")
