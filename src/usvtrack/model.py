@@ -47,11 +47,11 @@ INPUT_MATRIX_ORDERS = ("R_Minv", "Minv_R")
 def pack_head(M: np.ndarray, input_matrix_order: str = "R_Minv") -> np.ndarray:
     """The common head of ``mp`` for mass matrix ``M`` (model-term slots zero)."""
     mp = np.zeros(HEAD)
+    Minv = np.linalg.inv(M)
     mp[M_:M_ + 9] = M.ravel()
-    mp[MINV:MINV + 9] = np.linalg.inv(M).ravel()
+    mp[MINV:MINV + 9] = Minv.ravel()
     mp[B_ORDER] = INPUT_MATRIX_ORDERS.index(input_matrix_order)
-    mp[DECOUPLED] = float(all(A[0, 1] == A[0, 2] == A[1, 0] == A[2, 0] == 0.0
-                              for A in (M, np.linalg.inv(M))))
+    mp[DECOUPLED] = float(all(A[0, 1] == A[0, 2] == A[1, 0] == A[2, 0] == 0.0 for A in (M, Minv)))
     return mp
 
 
