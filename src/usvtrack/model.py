@@ -83,8 +83,9 @@ def skew(r, a, b, c):
 def matvec(mp, off, a, b, c):
     """M (``off = M_``) or M^-1 (``off = MINV``), stored row-major at ``mp[off:off+9]``, times
     (a, b, c). Where surge is decoupled (``mp[DECOUPLED]``: a hull symmetric about its centre plane
-    with y_g = 0, Fossen 2021 §6.3) the four zero entries are not multiplied: the same value but
-    for the sign of a zero, and a vessel's specialised loops have the switch compiled in."""
+    with y_g = 0, as Cybership II's M of E6 and the Otter's of docs/vessels.md V4–V6) the four zero
+    entries are not multiplied: the same value but for the sign of a zero, and a vessel's
+    specialised loops have the switch compiled in."""
     if mp[DECOUPLED] != 0.0:
         return (mp[off] * a,
                 mp[off + 4] * b + mp[off + 5] * c,
