@@ -354,3 +354,23 @@ def test_log_rows_fall_on_multiples_of_log_every_whatever_the_chunks(log_every, 
     np.testing.assert_allclose(whole["t"], np.array(steps) * 1e-3, rtol=0, atol=1e-12)
     for name in whole.columns:
         assert np.array_equal(whole[name], chunked[name], equal_nan=True), name
+
+
+@pytest.mark.parametrize("loop", ["generic", "specialised"])
+def test_a_diverging_run_logs_its_last_good_sample_as_a_full_log_has_it(loop):
+    """A run that diverges between two log rows logs the sample of its last good state once more
+    (:func:`usvtrack.sim.kernel.relog`, outside the step loop): that row, and every other, is
+    bit for bit the row of the same run logged at every step; the metrics are the same too."""
+    base = scenario_dict("line", "pd", eta0=(0.5, -0.3, 0.2),       # |r| > 0.8 at step 710
+                         simulation={"t_end": 2.0, "dt": 1e-3, "max_state": 0.8, "log_every": 1})
+    every = simulate(load_scenario(base), loop=loop)
+    assert every.diverged and len(every.t) > 500
+    last = round(every.t[-1] / 1e-3)                    # the step of the last good state
+    log_every = next(n for n in (7, 11, 13) if last % n)
+    sparse = simulate(load_scenario({**base, "simulation": {**base["simulation"], "log_every": log_every}}),
+                      loop=loop)
+    steps = list(range(0, last + 1, log_every)) + [last]
+    assert np.array_equal(np.round(sparse.t / 1e-3), steps)
+    for name in every.columns:
+        assert np.array_equal(sparse[name], every[name][steps], equal_nan=True), name
+    assert strip_timing(sparse.metrics) == strip_timing(every.metrics)

@@ -483,8 +483,7 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
      eo, zo_new, xhat, cmd_new, taua_new) = W
     Kp, Ka, Kz, Ko = KW
     nzo, m, log_every = I[I_NZO], I[I_M], I[I_LOG_EVERY]
-    sensing, estimating = I[I_SENSORS] != 0, I[I_ESTIMATOR] != 0
-    environment, log_cmd, disturbed = I[I_ENV] != 0, I[I_LOG_CMD] != 0, I[I_DIST] != 0
+    sensing, environment, disturbed = I[I_SENSORS] != 0, I[I_ENV] != 0, I[I_DIST] != 0
     continuous = I[I_SAMPLED] == 0
     s = c.shape[0]
     T = m * h                       # control period
@@ -494,7 +493,6 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
         for j in range(3):
             d[j] = 0.0
     status, bad = OK, 0
-    relog = False  # after a divergence: sample the last good state once more, for the log
     k = k0
     while True:
         t = t0 + k * h
@@ -502,46 +500,21 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
         reference_at(t, rp, ref, cache)
         if disturbed:
             disturbance_at(t, dp, d, cache)
-        if not relog:
-            if sensing:
-                sensors_mod.measure(k, xp, sp, ss)
-            if m == 1 or k % m == 0:
-                control_instant(k, t, T, S, P, W, KW, I, AB, c, ref,
-                                hydro, matrices, allocate, estimate, law, zdot, obs, ostep)
-            activate(k, S, I)
+        if sensing:
+            sensors_mod.measure(k, xp, sp, ss)
+        if m == 1 or k % m == 0:
+            control_instant(k, t, T, S, P, W, KW, I, AB, c, ref,
+                            hydro, matrices, allocate, estimate, law, zdot, obs, ostep)
+        activate(k, S, I)
         # Runge-Kutta stage 0 is the sample itself; then its bookkeeping at t_k: Θ, metrics, log
         at_limit = stage(0, k, t0, h, S, P, Q, W, KW, I, AB, c, hydro, adot, forces, zdot, obs)
-        logging = log_every > 0 and (last or relog or k % log_every == 0)
+        logging = log_every > 0 and (last or k % log_every == 0)
         if nzo > 0 or logging:
             lumped_disturbance(xp, dxp, taua, mp, theta)                    # E25
-        if not relog:
-            account(t, h, last, at_limit, S, P, W, I, acc, True)
+        account(t, h, last, at_limit, S, P, W, I, acc, True)
         if logging:
-            log[row, 0] = t
-            j = put(log, row, 1, xp)
-            j = put(log, row, j, xa)
-            j = put(log, row, j, z)
-            j = put(log, row, j, zo)
-            j = put(log, row, j, tau)
-            j = put(log, row, j, tauc)
-            j = put(log, row, j, ref)
-            j = put(log, row, j, d)
-            j = put(log, row, j, theta)
-            j = put(log, row, j, aux)
-            if sensing:
-                for q in range(6):
-                    log[row, j + q] = ss[q]
-                j += 6
-            if estimating:
-                j = put(log, row, j, xhat)
-            if environment:
-                for q in range(env_mod.OUT_SIZE - env_mod.LOG):
-                    log[row, j + q] = eo[env_mod.LOG + q]
-                j += env_mod.OUT_SIZE - env_mod.LOG
-            if log_cmd:
-                j = put(log, row, j, cmd)
-            row += 1
-        if last or relog:
+            row = log_sample(t, log, row, S, W, I)
+        if last:
             return status, k, bad, row
         for i in range(1, s):       # the other stages
             stage(i, k, t0, h, S, P, Q, W, KW, I, AB, c, hydro, adot, forces, zdot, obs)
@@ -554,10 +527,8 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
         status, bad = guard(S, W, I, max_state)
         if status != OK:
             if log_every > 0 and k % log_every != 0:
-                relog = True
-                cache[0] = np.nan
-                cache[1] = np.nan
-                continue
+                row = relog(k, t0, h, S, P, Q, W, KW, I, AB, c, log, row,
+                            hydro, adot, forces, zdot, obs)
             return status, k, bad, row
         accept(S, W, I)
         if environment:
@@ -565,6 +536,57 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
         k += 1
         if k == k1 and k1 < n_total:
             return OK, k, 0, row
+
+
+@kernel
+def relog(k, t0, h, S, P, Q, W, KW, I, AB, c, log, row, hydro, adot, forces, zdot, obs):
+    """After a divergence in step ``k``: the sample of the last good state (t_k) once more, into
+    ``log[row]`` (the stages after it overwrote the work arrays); return the next row. Its own
+    kernel, not a second way round the loop of :func:`run`: that cost each step about a tenth of
+    its instructions (the specialised PD loop: 1287 -> 1142 per step, callgrind)."""
+    xp, taua, mp, rp, dp = S[0], S[7], P[0], Q[0], Q[1]
+    dxp, ref, d, theta, cache = W[4], W[10], W[11], W[12], W[15]
+    t = t0 + k * h
+    cache[0] = np.nan
+    cache[1] = np.nan
+    reference_at(t, rp, ref, cache)
+    if I[I_DIST] != 0:
+        disturbance_at(t, dp, d, cache)
+    stage(0, k, t0, h, S, P, Q, W, KW, I, AB, c, hydro, adot, forces, zdot, obs)
+    lumped_disturbance(xp, dxp, taua, mp, theta)                            # E25
+    return log_sample(t, log, row, S, W, I)
+
+
+@kernel
+def log_sample(t, log, row, S, W, I):
+    """Write the sample at ``t`` (the state ``S``, its stage-0 values in ``W``) into row ``row``
+    of ``log``, in the columns of :func:`log_labels`; return the next row."""
+    xp, xa, z, zo, tauc, cmd, ss = S[0], S[1], S[2], S[3], S[6], S[8], S[11]
+    tau, ref, d, theta, aux, eo, xhat = W[8], W[10], W[11], W[12], W[14], W[17], W[19]
+    log[row, 0] = t
+    j = put(log, row, 1, xp)
+    j = put(log, row, j, xa)
+    j = put(log, row, j, z)
+    j = put(log, row, j, zo)
+    j = put(log, row, j, tau)
+    j = put(log, row, j, tauc)
+    j = put(log, row, j, ref)
+    j = put(log, row, j, d)
+    j = put(log, row, j, theta)
+    j = put(log, row, j, aux)
+    if I[I_SENSORS] != 0:
+        for q in range(6):
+            log[row, j + q] = ss[q]
+        j += 6
+    if I[I_ESTIMATOR] != 0:
+        j = put(log, row, j, xhat)
+    if I[I_ENV] != 0:
+        for q in range(env_mod.OUT_SIZE - env_mod.LOG):
+            log[row, j + q] = eo[env_mod.LOG + q]
+        j += env_mod.OUT_SIZE - env_mod.LOG
+    if I[I_LOG_CMD] != 0:
+        j = put(log, row, j, cmd)
+    return row + 1
 
 
 def _signature():

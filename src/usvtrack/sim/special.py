@@ -52,7 +52,8 @@ from . import lanes as L
 COMPONENTS = ("hydro", "matrices", "allocate", "adot", "forces", "estimate", "law", "zdot", "obs",
               "ostep")
 #: Functions of kernel.py and batch.py that are regenerated with the components bound.
-_SOURCES = ((K, ("control_instant", "control_step", "run", "stage", "stage_rates")),
+_SOURCES = ((K, ("control_instant", "control_step", "run", "stage", "stage_rates", "relog",
+                 "log_sample")),
             (B, ("run_batch", "step_batch")))
 #: "auto" compiles a specialised loop for work of at least this many integration steps, about
 #: 1.5 min of the general loop. Measured on a 2-core machine: compiling one takes 34-134 s (the PD
@@ -462,6 +463,8 @@ def _module(functions, struct):
     mod.control_instant = kernel(mod.control_instant)
     mod.stage_rates = kernel(mod.stage_rates)
     mod.stage = kernel(mod.stage)
+    mod.relog = kernel(mod.relog)
+    mod.log_sample = kernel(mod.log_sample)
     mod.control_step = entry(mod.control_step)
     mod.run_batch = entry(parallel=True)(mod.run_batch)
     mod.step_batch = entry(parallel=True, nrt=False)(mod.step_batch)
