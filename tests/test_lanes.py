@@ -60,7 +60,7 @@ def restore_threads():
 @pytest.mark.parametrize("case", [pytest.param("otter_thrusters", marks=pytest.mark.slow), "pd",
                                   pytest.param("ptc_smo", marks=pytest.mark.slow)])
 def test_lanes_equal_the_scalar_batch_at_every_width(case, restore_threads):
-    scs = runs(case, 11)                     # one full block of 8 and one of 3 with 5 spare lanes
+    scs = runs(case, 11)                     # full blocks of L.LANES (4 or 8) and one with spare lanes
     assert L.eligible(prepare(scs[0]).I)
     scalar = B.simulate_many(scs, threads=2, loop="generic")
     assert not any(m["diverged"] for m in scalar)
@@ -73,7 +73,7 @@ def test_lanes_equal_the_scalar_batch_at_every_width(case, restore_threads):
 
 
 def test_a_wide_batch_and_a_divergence_stay_in_their_lanes(restore_threads):
-    """64 runs (8 blocks over 2 threads): run 5 diverges at once (|x| > 1), run 12 after a few
+    """64 runs (8 or 16 blocks over 2 threads): run 5 diverges at once (|x| > 1), run 12 after a few
     steps (it starts 1e-4 m inside its bound, moving outwards), run 20 lasts longer than the
     others. Every lane still gives its scalar run's numbers."""
     scs = runs("pd", 64, seed=1)
@@ -88,6 +88,36 @@ def test_a_wide_batch_and_a_divergence_stay_in_their_lanes(restore_threads):
     for a, b in zip(scalar, lanes):
         assert same_metrics(a, b), (a, b)
     assert lanes[5]["message"] == scalar[5]["message"] and lanes[12]["steps"] == scalar[12]["steps"]
+
+
+def test_the_block_width_changes_no_bit(monkeypatch, restore_threads):
+    """The lanes per block (L.LANES: the machine's doubles per vector register) change how many
+    runs one instruction takes, not what a run computes: blocks of the other width (a module of
+    their own) give the scalar batch's numbers too, with a diverging run among them."""
+    scs = runs("pd", 11, seed=2)
+    scs[4] = scs[4].updated({"simulation.max_state": 1.0})
+    scalar = B.simulate_many(scs, threads=2, loop="generic")
+    assert scalar[4]["diverged"] and sum(m["diverged"] for m in scalar) == 1
+    monkeypatch.setattr(L, "LANES", 12 - L.LANES)          # 8 where the machine's is 4, and 4 for 8
+    wide = B.simulate_many(scs, threads=2, loop="lanes")
+    assert all(same_metrics(a, b) for a, b in zip(scalar, wide))
+    assert wide[4]["message"] == scalar[4]["message"] and wide[4]["steps"] == scalar[4]["steps"]
+
+
+def test_the_lanes_take_one_vector_register_per_value(monkeypatch):
+    """8 lanes where Numba compiles for AVX-512, 4 otherwise: the features Numba is told, else
+    the host's."""
+    from usvtrack._jit import vector_doubles
+
+    monkeypatch.setattr(numba.config, "CPU_NAME", "skylake-avx512")
+    for features, doubles in (("+avx2,+avx512f,+fma", 8), ("+avx2,-avx512f,+fma", 4), ("+avx2", 4), ("", 4)):
+        monkeypatch.setattr(numba.config, "CPU_FEATURES", features)
+        assert vector_doubles() == doubles, features
+    monkeypatch.setattr(numba.config, "CPU_NAME", None)
+    monkeypatch.setattr(numba.config, "CPU_FEATURES", None)
+    import llvmlite.binding as llvm
+    assert vector_doubles() == (8 if "+avx512f" in llvm.get_host_cpu_features().flatten().split(",") else 4)
+    assert L.LANES in (4, 8)
 
 
 def test_which_runs_take_the_lanes(monkeypatch):

@@ -321,6 +321,17 @@ wide_vectors = _attribute_intrinsic('"prefer-vector-width"="512"')
 inline_everywhere = _attribute_intrinsic("alwaysinline")
 
 
+def vector_doubles() -> int:
+    """How many doubles one vector register holds in the code Numba compiles here: 8 with
+    AVX-512 (``avx512f``), else 4 (AVX2; also where the target is not known). Numba's CPU
+    (``NUMBA_CPU_NAME``, ``NUMBA_CPU_FEATURES``) if set, else the host's."""
+    features = numba.config.CPU_FEATURES
+    if features is None and not numba.config.CPU_NAME:
+        import llvmlite.binding as llvm
+        features = llvm.get_host_cpu_features().flatten()
+    return 8 if "+avx512f" in (features or "").split(",") else 4
+
+
 def pow2(k):
     """``2.0**k`` (exact) for an integral float ``k`` in [-1022, 1023]; any other ``k`` gives an
     unspecified value. Compiled, it is three instructions that vectorise (:func:`_pow2_intrinsic`);

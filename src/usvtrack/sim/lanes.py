@@ -40,14 +40,17 @@ from __future__ import annotations
 import numpy as np
 from numba import prange
 
-from .._jit import kernel, wide_vectors
+from .._jit import kernel, vector_doubles, wide_vectors
 from ..model import lumped_disturbance
 from .kernel import (I_DIST, I_ENV, I_NZC, I_NZO, I_SAMPLED, I_SENSORS, OK, account, combine,
                      control_instant, guard, stage_rates, within)
 
-#: Runs per block: one AVX-512 register of 8 doubles per value, or two AVX2 registers (other
-#: widths were not measured; a block per thread at a time, so 16 runs keep two threads busy).
-LANES = 8
+#: Runs per block: one vector register per value, 8 doubles with AVX-512, else 4
+#: (:func:`usvtrack._jit.vector_doubles`). Measured with AVX2 (AMD Zen 3, 16 runs on 2 threads,
+#: 10^5 steps): 8 lanes, two registers per value, ran 31-32 M PD run-steps/s, 4 lanes 40 M
+#: (PTC-FTTCS + PTC-SMO: 9.8 against 10.4 M); architecture.md, note 22. A block per thread at a
+#: time. The lanes' results do not depend on it (the same bits as single runs).
+LANES = vector_doubles()
 #: Rows of the per-lane scalars (``V`` of :func:`lane_block`).
 V_H, V_T, V_N, V_BOUND, V_ALIVE, V_LIMIT, V_CODE, V_STEP, V_BAD, V_FINE = range(10)
 V_SIZE = 10
