@@ -53,8 +53,9 @@ def restore_threads():
     numba.set_num_threads(before)
 
 
-#: The lanes compile for minutes (PD under 1, the Otter with thrusters over 1, PTC-FTTCS + PTC-SMO
-#: 2.5-5, each with its general batch as long again). ``make test`` (inside CI's 15 minutes) runs the
+#: The lanes compile for minutes (on an AVX-512 machine PD under 1, the Otter with thrusters over 1,
+#: PTC-FTTCS + PTC-SMO 2.5-5, each with its general batch as long again; the PD case took 3.9 on an
+#: AVX2 machine). ``make test`` (inside CI's 15 minutes) runs the
 #: PD case, whose one lanes compile the divergence test below shares; the Otter and PTC cases are
 #: marked slow: ``pytest -m slow tests/test_lanes.py``.
 @pytest.mark.parametrize("case", [pytest.param("otter_thrusters", marks=pytest.mark.slow), "pd",
@@ -90,6 +91,8 @@ def test_a_wide_batch_and_a_divergence_stay_in_their_lanes(restore_threads):
     assert lanes[5]["message"] == scalar[5]["message"] and lanes[12]["steps"] == scalar[12]["steps"]
 
 
+#: A lanes compile of its own (the other width): 4.6 minutes on an AVX2 machine, so marked slow.
+@pytest.mark.slow
 def test_the_block_width_changes_no_bit(monkeypatch, restore_threads):
     """The lanes per block (L.LANES: the machine's doubles per vector register) change how many
     runs one instruction takes, not what a run computes: blocks of the other width (a module of

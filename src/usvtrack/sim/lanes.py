@@ -9,7 +9,9 @@ columns (``X[:, l]``): the signals, the control instant and Runge–Kutta stage 
 metrics; the other stages (written out), the new state, the guard's test and the commit. With
 the kernels inlined (the specialised loop, :mod:`usvtrack.sim.special`) and the sizes literal,
 each loop is straight-line code in the lane index, which LLVM's loop vectoriser packs into SIMD
-registers (AVX-512 where the machine has it: :func:`usvtrack._jit.wide_vectors`). Where the
+registers (AVX-512 where the machine has it: :func:`usvtrack._jit.wide_vectors`). A block
+holds one vector register's doubles, so that each value takes one register (8 lanes with
+AVX-512, 4 with AVX2: :func:`usvtrack._jit.vector_doubles`; architecture.md, note 22). Where the
 single run branches on a value, the lanes select: the metrics (:func:`usvtrack.metrics.put_select`)
 and the commit (:func:`commit`).
 
@@ -21,9 +23,10 @@ lane that reaches its last step or diverges stops: its state is no longer commit
 metrics no longer accumulate, while the other lanes go on. Past the end of the batch the last run
 is repeated in the spare lanes and its copies are discarded.
 
-Which runs: asked for with ``loop="lanes"`` (measured: about 4x the specialised scalar batch for
-PD, about 2.7x for PTC-FTTCS + PTC-SMO, whose switches and exponents the block has compiled in,
-so that it computes neither the other options' code nor libm's ``pow``: architecture.md, note 18;
+Which runs: asked for with ``loop="lanes"`` (measured with AVX-512: about 4x the specialised
+scalar batch for PD, about 2.7x for PTC-FTTCS + PTC-SMO; with AVX2 about 2.5x and 1.7x the hand
+batch: note 22; the PTC block has the components' switches and exponents compiled in, so that
+it computes neither the other options' code nor libm's ``pow``: architecture.md, note 18;
 a compile of 1-10 minutes, optimised twice so that the compiling process runs them as fast as
 the processes that load them: note 19), or with
 ``"auto"`` once compiled or where the work pays for the compile
