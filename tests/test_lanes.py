@@ -53,11 +53,11 @@ def restore_threads():
     numba.set_num_threads(before)
 
 
-#: The lanes compile for minutes (on an AVX-512 machine PD under 1, the Otter with thrusters over 1,
-#: PTC-FTTCS + PTC-SMO 2.5-5, each with its general batch as long again; the PD case took 3.9 on an
-#: AVX2 machine). ``make test`` (within CI's 15 minutes on the AVX-512 machine, not on the AVX2 one) runs the
-#: PD case, whose one lanes compile the divergence test below shares; the Otter and PTC cases are
-#: marked slow: ``pytest -m slow tests/test_lanes.py``.
+#: The lanes compile for minutes (before helpers were inlined by LLVM, architecture.md note 23: on
+#: an AVX-512 machine PD under 1, the Otter with thrusters over 1, PTC-FTTCS + PTC-SMO 2.5-5, each
+#: with its general batch as long again; the PD case took 3.9 on an AVX2 machine, 1.8 since).
+#: ``make test`` runs the PD case, whose one lanes compile the divergence test below shares; the
+#: Otter and PTC cases are marked slow: ``pytest -m slow tests/test_lanes.py``.
 @pytest.mark.parametrize("case", [pytest.param("otter_thrusters", marks=pytest.mark.slow), "pd",
                                   pytest.param("ptc_smo", marks=pytest.mark.slow)])
 def test_lanes_equal_the_scalar_batch_at_every_width(case, restore_threads):

@@ -134,18 +134,100 @@ EST_T = types.FunctionType(EST_SIG)
 _lock = threading.Lock()
 
 
-def kernel(fn):
-    """Decorate a compiled helper: ``numba.njit`` with :data:`JIT_OPTIONS`, inlined into its
-    callers at Numba-IR level (``inline="always"``). A call between compiled functions that passes
-    arrays otherwise costs an atomic reference-count round trip per array."""
-    return numba.njit(**JIT_OPTIONS, inline="always")(fn)
+def kernel(fn=None, *, allocates: bool = False):
+    """Decorate a compiled helper: ``numba.njit`` with :data:`JIT_OPTIONS` and without reference
+    counting (``_nrt=False``: a call that passes arrays otherwise costs an atomic reference-count
+    round trip per array), inlined into every compiled caller by LLVM (:func:`_llvm_inlining`).
+    ``allocates=True``: a helper that creates arrays (the per-run work arrays of a batch) keeps
+    reference counting; only callers that allocate themselves may call it.
+
+    Where this Numba lacks the internals that takes, the helper is inlined by Numba at IR level
+    (``inline="always"``) as before: the same machine code, but Numba then copies and re-types the
+    helper at every call site, which made the first compiles 2-4x longer (architecture.md,
+    note 23)."""
+    if fn is None:
+        return lambda f: kernel(f, allocates=allocates)
+    if _kernel_stem is None:
+        return numba.njit(**JIT_OPTIONS, inline="always")(fn)
+    _KERNELS.add(_kernel_stem(fn))
+    return numba.njit(**JIT_OPTIONS, **({"_nrt": False} if NRT_FREE and not allocates else {}))(fn)
+
+
+#: The mangled-name stems (module and qualified name) of the functions decorated by :func:`kernel`.
+_KERNELS: set[str] = set()
+
+
+def _stem(name: str) -> str:
+    """The identifier of a Numba function's mangled name, its length-encoded components:
+    ``_ZN8usvtrack3sim6kernel5stage`` of ``_ZN8usvtrack3sim6kernel5stageB3v12B...``."""
+    end = 3
+    while end < len(name) and name[end].isdigit():
+        digits = end
+        while name[end].isdigit():
+            end += 1
+        end += int(name[digits:end])
+    return name[:end]
+
+
+def _llvm_inlining():
+    """Make LLVM inline the :func:`kernel` helpers as Numba's IR inlining did, and return the
+    function that gives a helper's mangled-name stem (None where this Numba lacks the internals).
+
+    Numba compiles each helper into a library of its own and links a copy of it into every caller's
+    module before optimising the caller; three of its library's private methods are wrapped:
+
+    * ``add_ir_module``: a helper's function is marked ``alwaysinline`` (its callers inline it
+      whatever LLVM's cost model says), and its library as a helper's;
+    * ``_optimize_functions``: a helper's module is not optimised on its own before linking;
+    * ``_optimize_final_module``: before a helper's library is optimised for its own use (a call
+      from Python), the copy that callers link in is kept unoptimised (``_shared_module``, what
+      Numba also caches for later links). Optimised alone, without its callers' constant sizes,
+      the helper's small loops would be vectorised and versioned, and inlined so they stayed
+      (measured: 1372 instead of 1151 instructions per PD step); unoptimised, LLVM optimises it
+      once inside each caller, as it did the IR-inlined copy (1150)."""
+    import llvmlite.binding as llvm
+    from numba.core import codegen, itanium_mangler
+
+    library = getattr(codegen, "CPUCodeLibrary", None)
+    names = ("add_ir_module", "_optimize_functions", "_optimize_final_module", "_shared_module")
+    if library is None or not all(hasattr(library, n) for n in names[:3]):
+        return None
+    add_ir_module, optimize_functions, optimize_module = (getattr(library, n) for n in names[:3])
+
+    def marked(self, ir_module):
+        for fn in ir_module.functions:
+            if fn.name.startswith("_ZN") and not fn.is_declaration and _stem(fn.name) in _KERNELS:
+                fn.attributes.add("alwaysinline")
+                self._usvtrack_kernel = True
+        add_ir_module(self, ir_module)
+
+    def functions(self, ll_module):
+        if not getattr(self, "_usvtrack_kernel", False):
+            optimize_functions(self, ll_module)
+
+    def module(self):
+        if getattr(self, "_usvtrack_kernel", False) and getattr(self, "_shared_module", 0) is None:
+            linked = self._final_module.clone()       # what _get_module_for_linking would give
+            for fn in linked.functions:
+                if not fn.is_declaration and fn.linkage == llvm.Linkage.external:
+                    fn.linkage = "linkonce_odr"
+            self._shared_module = linked
+        optimize_module(self)
+
+    library.add_ir_module, library._optimize_functions, library._optimize_final_module = \
+        marked, functions, module
+    return lambda fn: itanium_mangler.PREFIX + itanium_mangler.mangle_identifier(
+        f"{fn.__module__}.{fn.__qualname__}.x")[:-3]
+
+
+_kernel_stem = None if DISABLED else _llvm_inlining()
 
 
 def scalar_kernel(fn):
     """Decorate a compiled helper of scalars only (no arrays): plain ``numba.njit`` with
-    :data:`JIT_OPTIONS`, inlined by LLVM when its callers are optimised rather than by Numba. With
-    no arrays there is no reference counting to save, and Numba's IR inlining would copy and
-    re-type it at every call site (measured for :func:`usvtrack.trig.sincos`: the first compile of
+    :data:`JIT_OPTIONS`, inlined by LLVM when its cost model says so. With no arrays there is no
+    reference counting to save; Numba's IR inlining (which :func:`kernel` no longer uses) would copy
+    and re-type it at every call site (measured for :func:`usvtrack.trig.sincos`: the first compile of
     the general loop 90 s -> 127 s, the lanes 66 s -> 92 s; the loop runs as fast either way).
     Its cost model may leave calls (21 of ``sincos`` in the PTC-FTTCS + PTC-SMO lane block, around
     which the vectoriser then works): :func:`usvtrack.trig.sincos` is therefore marked to be

@@ -32,7 +32,7 @@ vec, mat, cube = float64[::1], float64[:, ::1], float64[:, :, ::1]
 ivec, imat = int64[::1], int64[:, ::1]
 
 
-@kernel
+@kernel(allocates=True)
 def work(stages, I):
     """The work arrays of :func:`kernel.run` for one run (as :func:`kernel.work_arrays`)."""
     nzc, nzo, nxa, naux, ncmd = I[K.I_NZC], I[K.I_NZO], I[K.I_NXA], I[K.I_NAUX], I[K.I_NCMD]

@@ -6,8 +6,8 @@ but each call is indirect (it clobbers every vector register, and nothing is inl
 combination of components this module writes a small Python module into the Numba cache directory
 whose ``run`` (and ``run_batch``) are the same source, taken from :mod:`usvtrack.sim.kernel` and
 :mod:`usvtrack.sim.batch` by rewriting their syntax trees: the component parameters are removed
-and the names are bound, in the generated module, to inlined copies (``inline="always"``) of the
-component kernels; ``run`` holds its work vectors and fixed-size states on the stack
+and the names are bound, in the generated module, to copies of the component kernels as
+:func:`usvtrack._jit.kernel` helpers (inlined by LLVM); ``run`` holds its work vectors and fixed-size states on the stack
 (:func:`_on_stack`) and calls its Runge–Kutta stages one by one (:class:`_Unroll`); the reference
 and the disturbance are evaluated with their term counts constant (:func:`_signals_source`). Numba
 compiles it once and caches it on disk like any other function, keyed by the generated file,
