@@ -189,10 +189,10 @@ def _llvm_inlining():
     from numba.core import codegen, itanium_mangler
 
     library = getattr(codegen, "CPUCodeLibrary", None)
-    names = ("add_ir_module", "_optimize_functions", "_optimize_final_module", "_shared_module")
-    if library is None or not all(hasattr(library, n) for n in names[:3]):
+    methods = ("add_ir_module", "_optimize_functions", "_optimize_final_module")
+    if library is None or not all(hasattr(library, m) for m in methods):
         return None
-    add_ir_module, optimize_functions, optimize_module = (getattr(library, n) for n in names[:3])
+    add_ir_module, optimize_functions, optimize_module = (getattr(library, m) for m in methods)
 
     def marked(self, ir_module):
         for fn in ir_module.functions:
