@@ -56,10 +56,12 @@ def restore_threads():
 #: The lanes compile for minutes (before helpers were inlined by LLVM, architecture.md note 23: on
 #: an AVX-512 machine PD under 1, the Otter with thrusters over 1, PTC-FTTCS + PTC-SMO 2.5-5, each
 #: with its general batch as long again; the PD case took 3.9 on an AVX2 machine, 1.8 since).
-#: ``make test`` runs the PD case, whose one lanes compile the divergence test below shares; the
-#: Otter and PTC cases are marked slow: ``pytest -m slow tests/test_lanes.py``.
+#: Measured on the AVX2 machine since note 23, fresh cache: PD 44 s, PTC-FTTCS + PTC-SMO 67 s, the
+#: Otter with thrusters 144 s. ``make test`` runs PD (whose lanes compile the divergence test
+#: below shares) and PTC-FTTCS + PTC-SMO; the Otter case is marked slow:
+#: ``pytest -m slow tests/test_lanes.py``.
 @pytest.mark.parametrize("case", [pytest.param("otter_thrusters", marks=pytest.mark.slow), "pd",
-                                  pytest.param("ptc_smo", marks=pytest.mark.slow)])
+                                  "ptc_smo"])
 def test_lanes_equal_the_scalar_batch_at_every_width(case, restore_threads):
     scs = runs(case, 11)                     # full blocks of L.LANES (4 or 8) and one with spare lanes
     assert L.eligible(prepare(scs[0]).I)
@@ -91,8 +93,8 @@ def test_a_wide_batch_and_a_divergence_stay_in_their_lanes(restore_threads):
     assert lanes[5]["message"] == scalar[5]["message"] and lanes[12]["steps"] == scalar[12]["steps"]
 
 
-#: A lanes compile of its own (the other width): 4.6 minutes on an AVX2 machine, so marked slow.
-@pytest.mark.slow
+#: A lanes compile of its own (the other width): 4.6 minutes on an AVX2 machine before note 23,
+#: 41 s since.
 def test_the_block_width_changes_no_bit(monkeypatch, restore_threads):
     """The lanes per block (L.LANES: the machine's doubles per vector register) change how many
     runs one instruction takes, not what a run computes: blocks of the other width (a module of
@@ -105,6 +107,43 @@ def test_the_block_width_changes_no_bit(monkeypatch, restore_threads):
     wide = B.simulate_many(scs, threads=2, loop="lanes")
     assert all(same_metrics(a, b) for a, b in zip(scalar, wide))
     assert wide[4]["message"] == scalar[4]["message"] and wide[4]["steps"] == scalar[4]["steps"]
+
+
+#: In a fresh process with an empty cache (code loaded from the disk cache has no IR to inspect):
+#: compile the PD case's lanes and count, in the lane block's LLVM IR, the scalar and the packed
+#: calls of fabs and floor (the metrics and guard's |x|, the sine's range reduction).
+_VECTORISED = """
+import re, sys
+sys.path.insert(0, {tests!r})
+from test_lanes import runs
+from usvtrack.sim import special
+from usvtrack.sim.simulate import prepare
+p = prepare(runs("pd", 1)[0])
+special.lanes(p)
+mod = sys.modules[special._lanes_name(p, special.structure(p), special._lane_shapes(p))]
+ir = next(iter(mod.lane_block.inspect_llvm().values()))
+for f in ("fabs", "floor"):
+    print(f, len(re.findall(rf"@llvm\\.{{f}}\\.f64\\(", ir)), len(re.findall(rf"@llvm\\.{{f}}\\.v\\d+f64\\(", ir)))
+"""
+
+
+def test_every_loop_over_the_lanes_vectorises(tmp_path):
+    """Each of a step's loops over the lanes is packed into vector instructions: no scalar fabs
+    or floor is left in the PD block. (A loop over a tuple of state vectors in ``commit``, and the
+    block's own helpers inlined by LLVM rather than by Numba, each left a loop scalar: 17 against
+    84 M run-steps/s; architecture.md, note 24.)"""
+    import os
+    import subprocess
+    import sys
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    script = _VECTORISED.format(tests=os.path.dirname(__file__))
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env,
+                         timeout=600, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-2000:]
+    counts = {name: (int(scalar), int(packed))
+              for name, scalar, packed in (line.split() for line in out.stdout.split("\n") if line)}
+    assert counts["fabs"][0] == 0 and counts["floor"][0] == 0, counts
+    assert counts["fabs"][1] >= 10 and counts["floor"][1] >= 2, counts
 
 
 def test_the_lanes_take_one_vector_register_per_value(monkeypatch):

@@ -134,20 +134,23 @@ EST_T = types.FunctionType(EST_SIG)
 _lock = threading.Lock()
 
 
-def kernel(fn=None, *, allocates: bool = False):
+def kernel(fn=None, *, allocates: bool = False, numba_inline: bool = False):
     """Decorate a compiled helper: ``numba.njit`` with :data:`JIT_OPTIONS` and without reference
     counting (``_nrt=False``: a call that passes arrays otherwise costs an atomic reference-count
     round trip per array), inlined into every compiled caller by LLVM (:func:`_llvm_inlining`).
     ``allocates=True``: a helper that creates arrays (the per-run work arrays of a batch) keeps
     reference counting; only callers that allocate themselves may call it.
+    ``numba_inline=True``: inlined by Numba at IR level instead (the lanes' per-lane helpers,
+    :func:`usvtrack.sim.special.lanes`: inlined by LLVM, the loops over the lanes that call them
+    stayed scalar; architecture.md, note 24).
 
     Where this Numba lacks the internals that takes, the helper is inlined by Numba at IR level
     (``inline="always"``) as before: the same machine code, but Numba then copies and re-types the
     helper at every call site, which made the first compiles 2-4x longer (architecture.md,
     note 23)."""
     if fn is None:
-        return lambda f: kernel(f, allocates=allocates)
-    if _kernel_stem is None:
+        return lambda f: kernel(f, allocates=allocates, numba_inline=numba_inline)
+    if _kernel_stem is None or numba_inline:
         return numba.njit(**JIT_OPTIONS, inline="always")(fn)
     _KERNELS.add(_kernel_stem(fn))
     return numba.njit(**JIT_OPTIONS, **({"_nrt": False} if NRT_FREE and not allocates else {}))(fn)

@@ -27,8 +27,10 @@ Which runs: asked for with ``loop="lanes"`` (measured with AVX-512: about 4x the
 scalar batch for PD, about 2.7x for PTC-FTTCS + PTC-SMO; with AVX2 about 2.5x and 1.7x the hand
 batch: note 22; the PTC block has the components' switches and exponents compiled in, so that
 it computes neither the other options' code nor libm's ``pow``: architecture.md, note 18;
-a compile of 1-10 minutes, optimised twice so that the compiling process runs them as fast as
-the processes that load them: note 19), or with
+a compile of 1-10 minutes before note 23, 26-34 s since on an AVX-512 machine, optimised
+twice so that the compiling process runs them as fast as the processes that load them: note 19;
+the generated module's own helpers are inlined by Numba, not LLVM, so that the loops over the
+lanes vectorise: note 24), or with
 ``"auto"`` once compiled or where the work pays for the compile
 (:func:`usvtrack.sim.special.use_lanes`, :func:`usvtrack.sim.special.lanes_pay`);
 the continuous loop only (the paper's ideal timing: no ``rate``, ``delay`` or sensors, so the law
@@ -93,12 +95,23 @@ def lane_stage(i, k, h, S, P, Q, W, KW, I, AB, c, hydro, adot, forces, zdot, obs
 
 
 @kernel
+def select(x, new, ok):
+    """``x`` becomes ``new`` where ``ok`` (else it stays), without a branch."""
+    for j in range(x.shape[0]):
+        x[j] = new[j] if ok else x[j]
+
+
+@kernel
 def commit(S, W, ok):
     """The new continuous state in ``W`` becomes the state where ``ok`` (else it stays), without
-    a branch: :func:`usvtrack.sim.kernel.accept` of the continuous loop."""
-    for x, new in ((S[0], W[0]), (S[1], W[1]), (S[2], W[2]), (S[3], W[3])):
-        for j in range(x.shape[0]):
-            x[j] = new[j] if ok else x[j]
+    a branch: :func:`usvtrack.sim.kernel.accept` of the continuous loop. One call per state
+    vector, not a loop over a tuple of them: inlined by LLVM, such a loop indexes a tuple on the
+    stack, whose pointers hide which lane row is written, and the loop over the lanes then stays
+    scalar (architecture.md, note 24)."""
+    select(S[0], W[0], ok)
+    select(S[1], W[1], ok)
+    select(S[2], W[2], ok)
+    select(S[3], W[3], ok)
 
 
 @kernel

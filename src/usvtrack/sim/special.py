@@ -56,14 +56,18 @@ _SOURCES = ((K, ("control_instant", "control_step", "run", "stage", "stage_rates
                  "log_sample")),
             (B, ("run_batch", "step_batch")))
 #: "auto" compiles a specialised loop for work of at least this many integration steps, about
-#: 1.5 min of the general loop. Measured on a 2-core machine: compiling one takes 34-134 s (the PD
-#: and PTC-FTTCS + PTC-SMO ideal loops, single run; the batch kernel 12-16 s more) and it runs
-#: 1.1-1.7x the general loop, so it pays back after 1-6 minutes of work.
+#: 1 min of the general loop. Measured on 2-core machines: before architecture.md note 23 compiling
+#: one took 34-134 s and it ran 1.1-1.7x the general loop; since, on an AVX-512 machine (the PD and
+#: PTC-FTTCS + PTC-SMO ideal loops, single run, the general loop's helpers already compiled), 14 s
+#: and 19 s (the batch kernel 7-9 s more) for 2.7x the general loop (3.1 -> 8.3 and
+#: 1.25 -> 3.4 M steps/s): it pays back after 0.4-0.7 x 10^8 steps there, kept at 2 x 10^8 for
+#: slower machines until measured on them.
 AUTO_STEPS = 200_000_000
 #: "auto" compiles the lock-step lanes for a batch of at least this many run-steps where they pay
-#: (:func:`lanes_pay`). Measured on a 2-core machine: the PD lanes compile in about 70 s and run
-#: 3x the specialised scalar batch (about 17 M run-steps/s there), so 2e9 run-steps (2 minutes of
-#: the scalar batch) save about what the compile costs.
+#: (:func:`lanes_pay`). Measured on 2-core machines: the PD lanes compile in about 70 s (AVX2) and
+#: run 2.5-3x the specialised scalar batch (about 17 M run-steps/s), so 2e9 run-steps (2 minutes
+#: of the scalar batch) save about what the compile costs; with AVX-512 since architecture.md note
+#: 24, 26 s for 4.4x (19 -> 84 M), paid back after 6.5 x 10^8.
 AUTO_LANE_STEPS = 2_000_000_000
 LOOPS = ("auto", "specialised", "lanes", "generic")
 
@@ -497,12 +501,12 @@ def lanes(p):
             mod = import_generated(name, lanes_source(struct, shapes))
             for comp, fn in zip(COMPONENTS, p.functions):
                 setattr(mod, comp, kernel(python(fn)))
-            for _, names, _ in _LANE_SOURCES:
-                for fn in names:
-                    if fn not in ("lane_block", "run_lanes"):
-                        setattr(mod, fn, kernel(getattr(mod, fn)))
-            for fn in ("soa_arrays", "lane_views", "reference_of", "disturbance_of"):
-                setattr(mod, fn, kernel(getattr(mod, fn)))
+            # the module's own helpers are inlined by Numba: inlined by LLVM, the loops over the
+            # lanes that call them stay scalar (PD: 17 against 79 M run-steps/s; note 24)
+            for fn in (*(n for _, names, _ in _LANE_SOURCES for n in names
+                         if n not in ("lane_block", "run_lanes")),
+                       "soa_arrays", "lane_views", "reference_of", "disturbance_of"):
+                setattr(mod, fn, kernel(getattr(mod, fn), numba_inline=True))
             mod.lane_block = entry(mod.lane_block)    # compiled on its own: no parfor pass over it
             mod.run_lanes = entry(parallel=True, nrt=False)(mod.run_lanes)
             _loaded[name] = mod
@@ -579,10 +583,11 @@ def lanes_pay(p) -> bool:
     """Whether "auto" compiles the lock-step lanes for a large batch of runs shaped like prepared
     run ``p`` (:data:`AUTO_LANE_STEPS`): when the stage derivatives are the plant's and the
     actuators' alone (no controller or observer state), which is plain arithmetic and vectorises
-    whole (PD: about 3x the scalar batch). With controller or observer states the compile is long
-    (PTC-FTTCS + PTC-SMO: about 2.7x the scalar batch, architecture.md, notes 18 and 19, for a
-    compile of 5-10 minutes, more than 2e9 run-steps of the scalar batch's work would save), and
-    other laws were not measured; "auto" takes such lanes only once they are compiled."""
+    whole (PD: about 3x the scalar batch). With controller or observer states the lanes gain less
+    (PTC-FTTCS + PTC-SMO: 2.3-3x the scalar batch, architecture.md, notes 18, 19 and 24; its
+    compile, 5-10 minutes before note 23, is 34 s since on an AVX-512 machine, so that it would pay
+    there too), and other laws were not measured; "auto" takes such lanes only once they are
+    compiled."""
     return int(p.I[K.I_NZC]) == 0 and int(p.I[K.I_NZO]) == 0
 
 
