@@ -176,7 +176,8 @@ def test_which_runs_take_the_lanes(monkeypatch):
     big = special.AUTO_LANE_STEPS                                       # work that pays for the compile
     assert special.use_lanes("auto", euler, big) and not special.use_lanes("auto", euler, big - 1)
     assert not special.use_lanes("specialised", euler, big)
-    ptc = prepare(load_scenario(CASES["ptc_smo"]))                      # controller and observer states:
+    ptc = prepare(load_scenario(CASES["ptc_smo"]).updated({"simulation.method": "euler"}))
+    # controller and observer states (with Euler: never compiled here, unlike the RK4 case above):
     assert special.lanes_pay(p) and not special.lanes_pay(ptc)          # "auto" does not compile them,
     assert not special.use_lanes("auto", ptc, 10 * big) and special.use_lanes("lanes", ptc)
     monkeypatch.setattr(special, "lanes_cached", lambda p: True)        # but takes them once compiled
