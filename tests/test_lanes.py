@@ -123,15 +123,18 @@ special.lanes(p)
 mod = sys.modules[special._lanes_name(p, special.structure(p), special._lane_shapes(p))]
 ir = next(iter(mod.lane_block.inspect_llvm().values()))
 for f in ("fabs", "floor"):
-    print(f, len(re.findall(rf"@llvm\\.{{f}}\\.f64\\(", ir)), len(re.findall(rf"@llvm\\.{{f}}\\.v\\d+f64\\(", ir)))
+    print(f, len(re.findall(rf"call [^@]*@llvm\\.{{f}}\\.f64\\(", ir)),
+          len(re.findall(rf"call [^@]*@llvm\\.{{f}}\\.v\\d+f64\\(", ir)))
 """
 
 
 def test_every_loop_over_the_lanes_vectorises(tmp_path):
-    """Each of a step's loops over the lanes is packed into vector instructions: no scalar fabs
-    or floor is left in the PD block. (A loop over a tuple of state vectors in ``commit``, and the
-    block's own helpers inlined by LLVM rather than by Numba, each left a loop scalar: 17 against
-    84 M run-steps/s; architecture.md, note 24.)"""
+    """Each of a step's loops over the lanes is packed into vector instructions: no scalar floor
+    and no scalar fabs left in the PD block but the guard's search of a failing lane, one lane at
+    a time (``kernel.check`` over the 6 entries of the vessel's state: kept scalar with 4 lanes,
+    AVX2; with 8, LLVM merges it into the commit's loop and packs it too). (A loop over a tuple of state vectors in ``commit``, and the
+    block's own helpers inlined by LLVM rather than by Numba, each left a loop scalar: 29 scalar
+    fabs, 17 against 84 M run-steps/s; architecture.md, note 24.)"""
     import os
     import subprocess
     import sys
@@ -142,7 +145,7 @@ def test_every_loop_over_the_lanes_vectorises(tmp_path):
     assert out.returncode == 0, out.stderr[-2000:]
     counts = {name: (int(scalar), int(packed))
               for name, scalar, packed in (line.split() for line in out.stdout.split("\n") if line)}
-    assert counts["fabs"][0] == 0 and counts["floor"][0] == 0, counts
+    assert counts["fabs"][0] <= 6 and counts["floor"][0] == 0, counts
     assert counts["fabs"][1] >= 10 and counts["floor"][1] >= 2, counts
 
 
