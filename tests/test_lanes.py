@@ -3,6 +3,12 @@ whatever the batch width, the threads or a diverging neighbour."""
 
 from __future__ import annotations
 
+import ast
+import os
+import re
+import subprocess
+import sys
+
 import numba
 import numpy as np
 import pytest
@@ -57,11 +63,12 @@ def restore_threads():
 #: an AVX-512 machine PD under 1, the Otter with thrusters over 1, PTC-FTTCS + PTC-SMO 2.5-5, each
 #: with its general batch as long again; the PD case took 3.9 on an AVX2 machine, 1.8 since).
 #: Measured on the AVX2 machine since note 23, fresh cache: PD 44 s, PTC-FTTCS + PTC-SMO 67 s, the
-#: Otter with thrusters 144 s. ``make test`` runs PD (whose lanes compile the divergence test
-#: below shares) and PTC-FTTCS + PTC-SMO; the Otter case is marked slow:
-#: ``pytest -m slow tests/test_lanes.py``.
+#: Otter with thrusters 144 s. ``make test`` runs PD (whose lanes compile the divergence and the
+#: vectorisation tests below share); PTC-FTTCS + PTC-SMO (47 s on this round's AVX-512 machine in
+#: CI, 67 s with AVX2) and the Otter are marked slow, so that ``make test`` stays well within
+#: CI's 15 minutes on the slower AVX2 machine too: ``pytest -m slow tests/test_lanes.py``.
 @pytest.mark.parametrize("case", [pytest.param("otter_thrusters", marks=pytest.mark.slow), "pd",
-                                  "ptc_smo"])
+                                  pytest.param("ptc_smo", marks=pytest.mark.slow)])
 def test_lanes_equal_the_scalar_batch_at_every_width(case, restore_threads):
     scs = runs(case, 11)                     # full blocks of L.LANES (4 or 8) and one with spare lanes
     assert L.eligible(prepare(scs[0]).I)
@@ -94,7 +101,8 @@ def test_a_wide_batch_and_a_divergence_stay_in_their_lanes(restore_threads):
 
 
 #: A lanes compile of its own (the other width): 4.6 minutes on an AVX2 machine before note 23,
-#: 41 s since.
+#: 41 s since (34 s in CI on this round's AVX-512 machine); marked slow for CI's time.
+@pytest.mark.slow
 def test_the_block_width_changes_no_bit(monkeypatch, restore_threads):
     """The lanes per block (L.LANES: the machine's doubles per vector register) change how many
     runs one instruction takes, not what a run computes: blocks of the other width (a module of
@@ -109,22 +117,30 @@ def test_the_block_width_changes_no_bit(monkeypatch, restore_threads):
     assert wide[4]["message"] == scalar[4]["message"] and wide[4]["steps"] == scalar[4]["steps"]
 
 
-#: In a fresh process with an empty cache (code loaded from the disk cache has no IR to inspect):
-#: compile the PD case's lanes and count, in the lane block's LLVM IR, the scalar and the packed
-#: calls of fabs and floor (the metrics and guard's |x|, the sine's range reduction).
+def _math_calls(p) -> dict:
+    """``{name: (scalar, packed)}``: the scalar and the packed calls of fabs and floor (the metrics
+    and guard's |x|, the sine's range reduction) in the LLVM IR of the lane block of prepared run
+    ``p``, compiled in this process; None where this process loaded it from the disk cache (such
+    code has no IR to inspect)."""
+    special.lanes(p)
+    block = sys.modules[special._lanes_name(p, special.structure(p), special._lane_shapes(p))].lane_block
+    try:
+        ir = next(iter(block.inspect_llvm().values()))
+    except Exception:                         # noqa: BLE001 (Numba's errors for code without IR vary)
+        return None
+    if "define" not in ir:
+        return None
+    return {f: (len(re.findall(rf"call [^@]*@llvm\.{f}\.f64\(", ir)),
+                len(re.findall(rf"call [^@]*@llvm\.{f}\.v\d+f64\(", ir))) for f in ("fabs", "floor")}
+
+
+#: The counts in a fresh process with an empty cache, where this one loaded the lanes from it.
 _VECTORISED = """
-import re, sys
+import sys
 sys.path.insert(0, {tests!r})
-from test_lanes import runs
-from usvtrack.sim import special
+from test_lanes import _math_calls, runs
 from usvtrack.sim.simulate import prepare
-p = prepare(runs("pd", 1)[0])
-special.lanes(p)
-mod = sys.modules[special._lanes_name(p, special.structure(p), special._lane_shapes(p))]
-ir = next(iter(mod.lane_block.inspect_llvm().values()))
-for f in ("fabs", "floor"):
-    print(f, len(re.findall(rf"call [^@]*@llvm\\.{{f}}\\.f64\\(", ir)),
-          len(re.findall(rf"call [^@]*@llvm\\.{{f}}\\.v\\d+f64\\(", ir)))
+print(_math_calls(prepare(runs("pd", 1)[0])))
 """
 
 
@@ -132,19 +148,19 @@ def test_every_loop_over_the_lanes_vectorises(tmp_path):
     """Each of a step's loops over the lanes is packed into vector instructions: no scalar floor
     and no scalar fabs left in the PD block but the guard's search of a failing lane, one lane at
     a time (``kernel.check`` over the 6 entries of the vessel's state: kept scalar with 4 lanes,
-    AVX2; with 8, LLVM merges it into the commit's loop and packs it too). (A loop over a tuple of state vectors in ``commit``, and the
-    block's own helpers inlined by LLVM rather than by Numba, each left a loop scalar: 29 scalar
-    fabs, 17 against 84 M run-steps/s; architecture.md, note 24.)"""
-    import os
-    import subprocess
-    import sys
-    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
-    script = _VECTORISED.format(tests=os.path.dirname(__file__))
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env,
-                         timeout=600, cwd=tmp_path)
-    assert out.returncode == 0, out.stderr[-2000:]
-    counts = {name: (int(scalar), int(packed))
-              for name, scalar, packed in (line.split() for line in out.stdout.split("\n") if line)}
+    AVX2; with 8, LLVM merges it into the commit's loop and packs it too). (A loop over a tuple of
+    state vectors in ``commit``, and the block's own helpers inlined by LLVM rather than by Numba,
+    each left a loop scalar: 29 scalar fabs, 17 against 84 M run-steps/s; architecture.md, note
+    24.) In ``make test`` the PD lanes were compiled in this process by the tests above; with
+    a warm cache, a fresh process compiles them again (35 s)."""
+    counts = _math_calls(prepare(runs("pd", 1)[0]))
+    if counts is None:
+        env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+        script = _VECTORISED.format(tests=os.path.dirname(__file__))
+        out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env,
+                             timeout=600, cwd=tmp_path)
+        assert out.returncode == 0, out.stderr[-2000:]
+        counts = ast.literal_eval(out.stdout.strip().splitlines()[-1])
     assert counts["fabs"][0] <= 6 and counts["floor"][0] == 0, counts
     assert counts["fabs"][1] >= 10 and counts["floor"][1] >= 2, counts
 
