@@ -140,8 +140,22 @@ import sys
 sys.path.insert(0, {tests!r})
 from test_lanes import _math_calls, runs
 from usvtrack.sim.simulate import prepare
-print(_math_calls(prepare(runs("pd", 1)[0])))
+print(_math_calls(prepare(runs({case!r}, 1)[0])))
 """
+
+
+def math_calls(case: str, tmp_path) -> dict:
+    """:func:`_math_calls` of the lanes of ``case``: from this process's compile, or from a fresh
+    process with an empty cache where this one loaded them from the disk cache."""
+    counts = _math_calls(prepare(runs(case, 1)[0]))
+    if counts is None:
+        env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+        script = _VECTORISED.format(tests=os.path.dirname(__file__), case=case)
+        out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env,
+                             timeout=600, cwd=tmp_path)
+        assert out.returncode == 0, out.stderr[-2000:]
+        counts = ast.literal_eval(out.stdout.strip().splitlines()[-1])
+    return counts
 
 
 def test_every_loop_over_the_lanes_vectorises(tmp_path):
@@ -153,16 +167,21 @@ def test_every_loop_over_the_lanes_vectorises(tmp_path):
     each left a loop scalar: 29 scalar fabs, 17 against 84 M run-steps/s; architecture.md, note
     24.) In ``make test`` the PD lanes were compiled in this process by the tests above; with
     a warm cache, a fresh process compiles them again (35 s)."""
-    counts = _math_calls(prepare(runs("pd", 1)[0]))
-    if counts is None:
-        env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
-        script = _VECTORISED.format(tests=os.path.dirname(__file__))
-        out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env,
-                             timeout=600, cwd=tmp_path)
-        assert out.returncode == 0, out.stderr[-2000:]
-        counts = ast.literal_eval(out.stdout.strip().splitlines()[-1])
+    counts = math_calls("pd", tmp_path)
     assert counts["fabs"][0] <= 6 and counts["floor"][0] == 0, counts
     assert counts["fabs"][1] >= 10 and counts["floor"][1] >= 2, counts
+
+
+@pytest.mark.slow
+def test_every_stage_of_the_ptc_lanes_folds_the_compiled_in_switches(tmp_path):
+    """The PTC-SMO observer's switches (compiled in: one tanh serves both of its terms) fold at
+    each of the four Runge-Kutta stages, so the lanes compute one tanh per axis and stage: per
+    step 12 tanh (one floor each, in expm1) and 13 sines and cosines (two floors each: the
+    heading at 4 stage states, tv1's three cosines at 3 distinct nodes), 38 floors. With LLVM's
+    default store-to-load forwarding limit stages 1-3 computed both tanh and selected: 47
+    (``_jit.MEMDEP_SCAN_LIMIT``; architecture.md, note 25)."""
+    counts = math_calls("ptc_smo", tmp_path)
+    assert counts["floor"] == (0, 38), counts
 
 
 def test_the_lanes_take_one_vector_register_per_value(monkeypatch):

@@ -225,6 +225,27 @@ def _llvm_inlining():
 
 _kernel_stem = None if DISABLED else _llvm_inlining()
 
+#: How far back (instructions within a block) LLVM's store-to-load forwarding looks for the store
+#: a load reads (``-memdep-block-scan-limit``, LLVM's GVN; its default is 100). The specialised
+#: loops store their compiled-in switches and exponents into the stack copies of the parameter
+#: vectors (:func:`usvtrack.sim.special.compiled_in`) and count on LLVM to forward them to the
+#: kernels' loads, so that the branches on them fold; past the default limit they did not in the
+#: lock-step lanes' Runge–Kutta stages 1-3, which then computed both sides of every switch (the
+#: PTC-SMO observer two tanh per axis instead of one). Forwarding a stored value changes no bit.
+#: Measured: architecture.md, note 25. Set for every compile of the process (an LLVM option is
+#: global); it only lets LLVM see further.
+MEMDEP_SCAN_LIMIT = 10_000
+
+
+def _forward_further():
+    import llvmlite.binding as llvm
+
+    llvm.set_option("usvtrack", f"-memdep-block-scan-limit={MEMDEP_SCAN_LIMIT}")
+
+
+if not DISABLED:
+    _forward_further()
+
 
 def scalar_kernel(fn):
     """Decorate a compiled helper of scalars only (no arrays): plain ``numba.njit`` with
