@@ -117,7 +117,7 @@ def test_the_block_width_changes_no_bit(monkeypatch, restore_threads):
     assert wide[4]["message"] == scalar[4]["message"] and wide[4]["steps"] == scalar[4]["steps"]
 
 
-def _math_calls(p) -> dict:
+def _calls_compiled_here(p) -> dict:
     """``{name: (scalar, packed)}``: the scalar and the packed calls of fabs and floor (the metrics
     and guard's |x|, the sine's range reduction) in the LLVM IR of the lane block of prepared run
     ``p``, compiled in this process; None where this process loaded it from the disk cache (such
@@ -138,16 +138,16 @@ def _math_calls(p) -> dict:
 _VECTORISED = """
 import sys
 sys.path.insert(0, {tests!r})
-from test_lanes import _math_calls, runs
+from test_lanes import _calls_compiled_here, runs
 from usvtrack.sim.simulate import prepare
-print(_math_calls(prepare(runs({case!r}, 1)[0])))
+print(_calls_compiled_here(prepare(runs({case!r}, 1)[0])))
 """
 
 
 def math_calls(case: str, tmp_path) -> dict:
-    """:func:`_math_calls` of the lanes of ``case``: from this process's compile, or from a fresh
+    """:func:`_calls_compiled_here` of the lanes of ``case``: from this process's compile, or from a fresh
     process with an empty cache where this one loaded them from the disk cache."""
-    counts = _math_calls(prepare(runs(case, 1)[0]))
+    counts = _calls_compiled_here(prepare(runs(case, 1)[0]))
     if counts is None:
         env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
         script = _VECTORISED.format(tests=os.path.dirname(__file__), case=case)
