@@ -145,8 +145,8 @@ print(_calls_compiled_here(prepare(runs({case!r}, 1)[0])))
 
 
 def math_calls(case: str, tmp_path) -> dict:
-    """:func:`_calls_compiled_here` of the lanes of ``case``: from this process's compile, or from a fresh
-    process with an empty cache where this one loaded them from the disk cache."""
+    """:func:`_calls_compiled_here` of the lanes of ``case``: from this process's compile, or from a
+    fresh process with an empty cache where this one loaded them from the disk cache."""
     counts = _calls_compiled_here(prepare(runs(case, 1)[0]))
     if counts is None:
         env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
