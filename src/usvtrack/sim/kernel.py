@@ -129,9 +129,9 @@ def log_labels(I, state_labels, aux_labels, command_labels, sensor_labels, estim
 
 @entry
 def reference_at(t, rp, ref, cache):
-    """[eta_d, eta_d_dot, eta_d_ddot] at ``t`` into ``ref`` (skipped if ``t`` is cached)."""
-    if cache[0] == t:
-        return
+    """[eta_d, eta_d_dot, eta_d_ddot] at ``t`` into ``ref``; ``cache[0] = t``. The callers skip
+    the call where ``t`` is cached (a stage at the time of the one before; a call passes a dozen
+    array fields: PTC-FTTCS + PTC-SMO 3470 -> 3316 instructions per step, note 26)."""
     for i in range(3):
         v, dv, ddv = signals.evaluate(t, rp, i, 2)
         ref[i] = v
@@ -142,9 +142,7 @@ def reference_at(t, rp, ref, cache):
 
 @entry
 def disturbance_at(t, dp, d, cache):
-    """d(t) into ``d`` (skipped if ``t`` is cached)."""
-    if cache[1] == t:
-        return
+    """d(t) into ``d``; ``cache[1] = t`` (the callers skip a cached ``t``: :func:`reference_at`)."""
     for i in range(3):
         d[i] = signals.evaluate(t, dp, i, 0)[0]
     cache[1] = t
@@ -162,9 +160,11 @@ def combine(x, K, AB, i, n, h, out):
     """out = x + h * sum_{m < n} AB[i, m] K[m] (a Runge–Kutta stage or, with i = n = s, the step).
 
     Zero coefficients are skipped (with the tableau a constant, as in a specialised loop, the terms
-    vanish from the code). The sum starts at +0 and adding a zero product never changes a finite
-    partial sum, so the result is bit-identical to the full sum; a non-finite stage derivative with
-    a zero coefficient still reaches the state through the final weights. With n = 0 (an explicit
+    vanish from the code): the sum starts at its first nonzero term, the same value as the full
+    sum from +0 but for the sign of a zero sum, which reaches ``out`` only where ``x`` is -0 too
+    (note 26); a
+    non-finite stage derivative with a zero coefficient still reaches the state through the final
+    weights. With n = 0 (an explicit
     method's first stage) out = x: x + h * 0 is x but for the sign of a zero, and a specialised
     loop then sees that stage 0 is taken at the state itself (what the control instant computed
     there, such as the sine and cosine of the heading, is not computed again)."""
@@ -173,10 +173,12 @@ def combine(x, K, AB, i, n, h, out):
             out[j] = x[j]
             continue
         inc = 0.0
+        first = True
         for m in range(n):
             a = AB[i, m]
             if a != 0.0:
-                inc += a * K[m, j]
+                inc = a * K[m, j] if first else inc + a * K[m, j]
+                first = False
         out[j] = x[j] + h * inc
 
 
@@ -297,9 +299,9 @@ def stage(i, k, t0, h, S, P, Q, W, KW, I, AB, c, hydro, adot, forces, zdot, obs)
         combine(z, Kz, AB, i, i, h, zs)
         combine(zo, Ko, AB, i, i, h, os)
     ts = t0 + (k + c[i]) * h
-    if I[I_DIST] != 0:
+    if I[I_DIST] != 0 and cache[1] != ts:
         disturbance_at(ts, dp, d, cache)
-    if continuous and I[I_NZC] > 0:
+    if continuous and I[I_NZC] > 0 and cache[0] != ts:
         reference_at(ts, rp, ref, cache)
     return stage_rates(i, ts, S, P, W, KW, I, hydro, adot, forces, zdot, obs)
 
@@ -494,11 +496,13 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
             d[j] = 0.0
     status, bad = OK, 0
     k = k0
+    next_log = k0 + (-k0) % log_every if log_every > 0 else -1    # the next step that logs
     while True:
         t = t0 + k * h
         last = k == n_total
-        reference_at(t, rp, ref, cache)
-        if disturbed:
+        if cache[0] != t:
+            reference_at(t, rp, ref, cache)
+        if disturbed and cache[1] != t:
             disturbance_at(t, dp, d, cache)
         if sensing:
             sensors_mod.measure(k, xp, sp, ss)
@@ -508,12 +512,13 @@ def run(S, k0, k1, n_total, t0, h, AB, c, P, Q, I, max_state, log, row, acc, W, 
         activate(k, S, I)
         # Runge-Kutta stage 0 is the sample itself; then its bookkeeping at t_k: Θ, metrics, log
         at_limit = stage(0, k, t0, h, S, P, Q, W, KW, I, AB, c, hydro, adot, forces, zdot, obs)
-        logging = log_every > 0 and (last or k % log_every == 0)
+        logging = log_every > 0 and (last or k == next_log)     # a count, not k % log_every
         if nzo > 0 or logging:
             lumped_disturbance(xp, dxp, taua, mp, theta)                    # E25
         account(t, h, last, at_limit, S, P, W, I, acc, True)
         if logging:
             row = log_sample(t, log, row, S, W, I)
+            next_log += log_every
         if last:
             return status, k, bad, row
         for i in range(1, s):       # the other stages

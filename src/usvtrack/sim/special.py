@@ -167,16 +167,15 @@ def _signals_source(counts, cached: bool = True) -> str:
                 f"{n_step}, {n_ramp})")
 
     ref, dist = counts
-    skip = lambda i: ([f"    if cache[{i}] == t:", "        return"] if cached else [])  # noqa: E731
     last = lambda i: ([f"    cache[{i}] = t"] if cached else [])                        # noqa: E731
     args, name = (", cache", "_at") if cached else ("", "_of")
     out = [f"def reference{name}(t, rp, ref{args}):",
-           '    """kernel.reference_at, the term counts constant."""', *skip(0)]
+           '    """kernel.reference_at, the term counts constant."""']
     for i in range(3):
         out += [f"    v, dv, ddv = {evaluation('rp', i, 2, *ref[i])}",
                 f"    ref[{i}] = v", f"    ref[{3 + i}] = dv", f"    ref[{6 + i}] = ddv"]
     out += [*last(0), "", "", f"def disturbance{name}(t, dp, d{args}):",
-            '    """kernel.disturbance_at, the term counts constant."""', *skip(1)]
+            '    """kernel.disturbance_at, the term counts constant."""']
     out += [f"    d[{i}] = {evaluation('dp', i, 0, *dist[i])}[0]" for i in range(3)]
     out += last(1)
     return "\n".join(out)
@@ -464,7 +463,7 @@ def _module(functions, struct):
         setattr(mod, comp, kernel(python(fn)))
     mod.run = entry(mod.run)
     mod.reference_at = entry(mod.reference_at)
-    mod.disturbance_at = entry(mod.disturbance_at)
+    mod.disturbance_at = kernel(mod.disturbance_at)
     mod.control_instant = kernel(mod.control_instant)
     mod.stage_rates = kernel(mod.stage_rates)
     mod.stage = kernel(mod.stage)
