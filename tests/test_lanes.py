@@ -176,12 +176,13 @@ def test_every_loop_over_the_lanes_vectorises(tmp_path):
 def test_every_stage_of_the_ptc_lanes_folds_the_compiled_in_switches(tmp_path):
     """The PTC-SMO observer's switches (compiled in: one tanh serves both of its terms) fold at
     each of the four Runge-Kutta stages, so the lanes compute one tanh per axis and stage: per
-    step 12 tanh (one floor each, in expm1) and 13 sines and cosines (two floors each: the
-    heading at 4 stage states, tv1's three cosines at 3 distinct nodes), 38 floors. With LLVM's
-    default store-to-load forwarding limit stages 1-3 computed both tanh and selected: 47
-    (``_jit.MEMDEP_SCAN_LIMIT``; architecture.md, note 25)."""
+    step 12 tanh (one floor each, in expm1) and 10 sines and cosines (two floors each: the
+    heading at 4 stage states; tv1's two frequencies at 3 distinct nodes, surge and sway sharing
+    theirs: ``signals.shares``), 32 floors. With LLVM's default store-to-load forwarding limit
+    stages 1-3 computed both tanh and selected: 41 (``_jit.MEMDEP_SCAN_LIMIT``; architecture.md,
+    notes 25 and 26; 38 and 47 before surge and sway shared their cosine)."""
     counts = math_calls("ptc_smo", tmp_path)
-    assert counts["floor"] == (0, 38), counts
+    assert counts["floor"] == (0, 32), counts
 
 
 def test_the_lanes_take_one_vector_register_per_value(monkeypatch):

@@ -174,6 +174,11 @@ def test_auto_takes_the_specialised_batch_only_once_the_batch_is_compiled(monkey
                                        {"axis": "x", "amplitude": 0.2, "omega": 5.0, "phase": 0.0}]}),
     ({"kind": "zigzag"}, {"kind": "tv1"}),                      # 7 ramps per axis, tangent heading
     ({"kind": "line", "heading_form": "fraction"}, {"kind": "none"}),   # the hyperbolic term
+    ({"kind": "circle"}, {"kind": "harmonic", "terms": [                # shared first cosines
+        {"axis": "x", "amplitude": 0.4, "omega": 0.7, "phase": 0.1},
+        {"axis": "y", "amplitude": 0.3, "omega": 0.9, "phase": 0.0},
+        {"axis": "y", "amplitude": 0.2, "omega": 0.7, "phase": 0.1},
+        {"axis": "psi", "amplitude": 0.1, "omega": 0.9, "phase": 0.0}]}),
 ])
 def test_signals_with_constant_term_counts_are_the_general_ones(reference, disturbance):
     """A specialised loop evaluates the reference and the disturbance with their term counts
@@ -185,7 +190,7 @@ def test_signals_with_constant_term_counts_are_the_general_ones(reference, distu
 
     p = prepare(load_scenario({"reference": reference, "disturbance": disturbance, "controller": {"kind": "pd"}}))
     counts = signals.counts_of(p.Q)
-    assert any(n for signal in counts for axis in signal for n in axis[1:])   # a term is there
+    assert any(n for signal in counts for axis in signal for n in axis[1:5])  # a term is there
     namespace = {"_signals": signals}
     exec(special._signals_source(counts), namespace)
     for name, general, packed, size in (("reference_at", K.reference_at, p.Q[0], 9),
@@ -195,6 +200,27 @@ def test_signals_with_constant_term_counts_are_the_general_ones(reference, distu
             namespace[name](t, packed, a, np.full(2, np.nan))
             general(t, packed, b, np.full(2, np.nan))
             assert a.tobytes() == b.tobytes(), (name, t, a, b)
+
+
+def test_axes_share_a_first_cosine_term_at_the_same_frequency_and_phase_only():
+    """``signals.shares``: the paper's disturbances drive surge and sway at one frequency (E15), so
+    a specialised loop computes that sine and cosine once per time; other axes, other terms, and a
+    tangent heading share nothing."""
+    def shares(reference, disturbance):
+        p = prepare(load_scenario({"reference": reference, "disturbance": disturbance,
+                                   "controller": {"kind": "pd"}}))
+        return tuple(signals.shares(q) for q in p.Q)
+
+    assert shares({"kind": "line"}, {"kind": "tv1"}) == ((-1, -1, -1), (0, 0, -1))
+    harmonic = {"kind": "harmonic", "terms": [
+        {"axis": "x", "amplitude": 0.4, "omega": 0.7, "phase": 0.1},
+        {"axis": "y", "amplitude": 0.3, "omega": 0.9, "phase": 0.0},
+        {"axis": "y", "amplitude": 0.2, "omega": 0.7, "phase": 0.1},   # not a first term
+        {"axis": "psi", "amplitude": 0.1, "omega": 0.9, "phase": 0.0}]}
+    assert shares({"kind": "line"}, harmonic)[1] == (-1, 1, 1)
+    harmonic["terms"][3]["phase"] = 1e-9                                # another phase
+    assert shares({"kind": "line"}, harmonic)[1] == (-1, -1, -1)
+    assert shares({"kind": "lemniscate"}, {"kind": "none"})[0][2] == -1  # a tangent heading
 
 
 def test_component_sources_are_read_once_per_function(monkeypatch):

@@ -95,9 +95,24 @@ def pack(signals: tuple[Signal, Signal, Signal], width: int | None = None) -> np
 
 def counts(packed: np.ndarray) -> tuple:
     """Per axis of a packed signal: (tangent heading, hyperbolic term, cosine, step and ramp
-    terms), the entries that fix the code paths of its evaluation (the first two are 0 or 1)."""
+    terms, shared first cosine), the entries that fix the code paths of its evaluation (the first
+    two are 0 or 1; the last is :func:`shares`)."""
+    rows = np.asarray(packed, dtype=float)
     return tuple((int(row[TANGENT] != 0.0), int(row[A_HYPER] != 0.0), int(row[N_COS]),
-                  int(row[N_STEP]), int(row[N_RAMP])) for row in np.asarray(packed, dtype=float))
+                  int(row[N_STEP]), int(row[N_RAMP]), share)
+                 for row, share in zip(rows, shares(rows)))
+
+
+def shares(packed: np.ndarray) -> tuple[int, ...]:
+    """Per axis: the first axis whose first cosine term has the same frequency and phase as this
+    axis's (a value of both that another axis shares), else -1. The paper's disturbances E15 drive
+    surge and sway at one frequency: their sine and cosine are computed once per time
+    (:func:`first_term`), as a hand-written loop would. A tangent heading row shares nothing."""
+    rows = np.asarray(packed, dtype=float)
+    key = [(row[HEAD + 1], row[HEAD + 2]) if row[N_COS] > 0 and row[TANGENT] == 0.0 else None
+           for row in rows]
+    return tuple(next(j for j in range(len(rows)) if key[j] == key[i])
+                 if key[i] is not None and key.count(key[i]) > 1 else -1 for i in range(len(rows)))
 
 
 def counts_of(Q) -> tuple:
@@ -129,15 +144,23 @@ def _row(t, packed, axis, order):
     terms of the module docstring); the derivatives of cosine, step and ramp terms only for
     ``order > 0``."""
     return counted(t, packed, axis, order, packed[axis, A_HYPER] != 0.0, int(packed[axis, N_COS]),
-                   int(packed[axis, N_STEP]), int(packed[axis, N_RAMP]))
+                   int(packed[axis, N_STEP]), int(packed[axis, N_RAMP]), False, 0.0, 0.0)
 
 
 @kernel
-def counted(t, packed, axis, order, hyperbolic, n_cos, n_step, n_ramp):
+def first_term(t, packed, axis):
+    """The sine and cosine of the first cosine term's argument of ``packed[axis]`` at ``t``, as
+    :func:`counted` computes them (for the axes that share it: :func:`shares`)."""
+    return sincos(packed[axis, HEAD + 1] * t + packed[axis, HEAD + 2])
+
+
+@kernel
+def counted(t, packed, axis, order, hyperbolic, n_cos, n_step, n_ramp, given, s_given, c_given):
     """:func:`_row` with the row's term counts given, and whether its hyperbolic term is there
     (constants in a specialised loop, :mod:`usvtrack.sim.special`, where the code of absent terms
     vanishes: the lock-step lanes, which select where a scalar loop branches, would otherwise
-    compute the term's division in every lane and discard it)."""
+    compute the term's division in every lane and discard it). ``given``: the first cosine term's
+    sine and cosine are ``s_given``, ``c_given`` (:func:`first_term`, shared with another axis)."""
     c0, c1, a, t0 = packed[axis, 0], packed[axis, 1], packed[axis, 2], packed[axis, 3]
     v = c0 + c1 * t
     dv = c1 + 0.0 * t
@@ -153,8 +176,10 @@ def counted(t, packed, axis, order, hyperbolic, n_cos, n_step, n_ramp):
         amp = packed[axis, k]
         if amp != 0.0:
             w = packed[axis, k + 1]
-            arg = w * t + packed[axis, k + 2]
-            s, c = sincos(arg)
+            if given and k == k0:
+                s, c = s_given, c_given
+            else:
+                s, c = sincos(w * t + packed[axis, k + 2])
             v = v + amp * c
             if order > 0:
                 dv = dv - amp * w * s

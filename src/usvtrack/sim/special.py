@@ -157,25 +157,31 @@ def structure(p) -> tuple:
 def _signals_source(counts, cached: bool = True) -> str:
     """``reference_at`` and ``disturbance_at`` of :mod:`usvtrack.sim.kernel` with the signals'
     term counts constant (:func:`usvtrack.signals.counted`): the same operations without the loops
-    over absent terms (a tangent heading keeps the general evaluation). ``cached=False``: the
+    over absent terms (a tangent heading keeps the general evaluation), and a first cosine term
+    that axes share (:func:`usvtrack.signals.shares`) evaluated once. ``cached=False``: the
     lock-step lanes' ``reference_of`` and ``disturbance_of``, the same without the cache of the
     last time (an evaluation depends on the time alone, so the values are the same)."""
-    def evaluation(packed, axis, order, tangent, hyperbolic, n_cos, n_step, n_ramp):
+    def evaluation(packed, axis, order, tangent, hyperbolic, n_cos, n_step, n_ramp, share):
         if tangent and axis == 2:
             return f"_signals.evaluate(t, {packed}, 2, {order})"
+        given = f"True, s{share}_, c{share}_" if share >= 0 else "False, 0.0, 0.0"
         return (f"_signals.counted(t, {packed}, {axis}, {order}, {hyperbolic != 0}, {n_cos}, "
-                f"{n_step}, {n_ramp})")
+                f"{n_step}, {n_ramp}, {given})")
+
+    def shared(packed, axes):          # the first cosine terms that axes share, computed once
+        return [f"    s{i}_, c{i}_ = _signals.first_term(t, {packed}, {i})"
+                for i in sorted({axis[5] for axis in axes if axis[5] >= 0})]
 
     ref, dist = counts
     last = lambda i: ([f"    cache[{i}] = t"] if cached else [])                        # noqa: E731
     args, name = (", cache", "_at") if cached else ("", "_of")
     out = [f"def reference{name}(t, rp, ref{args}):",
-           '    """kernel.reference_at, the term counts constant."""']
+           '    """kernel.reference_at, the term counts constant."""', *shared("rp", ref)]
     for i in range(3):
         out += [f"    v, dv, ddv = {evaluation('rp', i, 2, *ref[i])}",
                 f"    ref[{i}] = v", f"    ref[{3 + i}] = dv", f"    ref[{6 + i}] = ddv"]
     out += [*last(0), "", "", f"def disturbance{name}(t, dp, d{args}):",
-            '    """kernel.disturbance_at, the term counts constant."""']
+            '    """kernel.disturbance_at, the term counts constant."""', *shared("dp", dist)]
     out += [f"    d[{i}] = {evaluation('dp', i, 0, *dist[i])}[0]" for i in range(3)]
     out += last(1)
     return "\n".join(out)
@@ -398,7 +404,7 @@ def lanes_source(struct, shapes) -> str:
     its timing entries of ``I`` are constants too (law at every step, no delay, no queue); the
     stages are written out (:class:`_Unroll`)."""
     S, P, W, KW, nacc = shapes
-    Q = [(3, signals.HEAD + 3 * max(sum(axis[2:]) for axis in q)) for q in struct[4]]
+    Q = [(3, signals.HEAD + 3 * max(sum(axis[2:5]) for axis in q)) for q in struct[4]]
     n = L.LANES
     constants = dict(struct[0]) | {"I_M": 1, "I_DELAY": 0, "I_NBUF": 1}
     mat = lambda rows: f"_stack_matrix({rows}, {n})"                        # noqa: E731
