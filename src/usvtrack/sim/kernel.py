@@ -162,12 +162,11 @@ def combine(x, K, AB, i, n, h, out):
     Zero coefficients are skipped (with the tableau a constant, as in a specialised loop, the terms
     vanish from the code): the sum starts at its first nonzero term, the same value as the full
     sum from +0 but for the sign of a zero sum, which reaches ``out`` only where ``x`` is -0 too
-    (note 26); a
-    non-finite stage derivative with a zero coefficient still reaches the state through the final
-    weights. With n = 0 (an explicit
-    method's first stage) out = x: x + h * 0 is x but for the sign of a zero, and a specialised
-    loop then sees that stage 0 is taken at the state itself (what the control instant computed
-    there, such as the sine and cosine of the heading, is not computed again)."""
+    (note 26); a non-finite stage derivative with a zero coefficient still reaches the state
+    through the final weights. With n = 0 (an explicit method's first stage) out = x: x + h * 0
+    is x but for the sign of a zero, and a specialised loop then sees that stage 0 is taken at the
+    state itself (what the control instant computed there, such as the sine and cosine of the
+    heading, is not computed again)."""
     for j in range(x.shape[0]):
         if n == 0:
             out[j] = x[j]
