@@ -321,13 +321,21 @@ def compiled(dispatcher, signature, *, frozen: bool = False, twice: bool = False
     """
     if DISABLED:
         return dispatcher
+    key = (id(dispatcher), id(signature), frozen)
+    if key in _ready:           # (a run asks for about ten: no hashing of their argument types)
+        return dispatcher
     with _lock:
         if signature.args not in dispatcher.overloads:
             with optimised_twice() if twice else contextlib.nullcontext():
                 dispatcher.compile(signature)
         if frozen:
             dispatcher.disable_compile()
+        _ready[key] = (dispatcher, signature)           # (holds them: their ids stay theirs)
     return dispatcher
+
+
+#: The (dispatcher, signature, frozen) that :func:`compiled` has compiled, by identity.
+_ready: dict[tuple[int, int, bool], tuple] = {}
 
 
 #: Alignment of the stack arrays (bytes): one cache line, the width of an AVX-512 register.

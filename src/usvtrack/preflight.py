@@ -155,6 +155,12 @@ def memory_budget(max_memory: int | str | None = None) -> tuple[int | None, str]
     return min(options)
 
 
+def _small(need: int, max_memory) -> bool:
+    """Whether ``need`` bytes are below :data:`SMALL` with no cap set: not checked, so that a short
+    run does not read the memory available (five files, about a third of a PTC run's fixed cost)."""
+    return need < SMALL and max_memory is None and not os.environ.get(CAP_VARIABLE)
+
+
 # ---------------------------------------------------------------------------------------------
 # simulate()
 
@@ -182,8 +188,8 @@ def check_scenario(scenario: "Scenario", max_memory=None) -> None:
     m, delay = scenario.control_timing()
     slots = delay // m + 1
     need = slots * queue_row(len(scenario.actuators.command_labels)) * 8
-    if need < SMALL and max_memory is None:
-        return                                     # (no need to read the memory available)
+    if _small(need, max_memory):
+        return
     budget, source = memory_budget(max_memory)
     if budget is not None and need > budget:
         raise ResourceError(
@@ -204,6 +210,8 @@ def log_rows(p: "Prepared", *, log: bool = True, max_memory=None, formats: Itera
     formats = tuple(formats)
     peak = max([PEAK_SIMULATE, *(PEAK_WRITE[f] for f in formats)])
     writing = bool(formats)
+    if _small(need * peak, max_memory):
+        return rows
     budget, source = memory_budget(max_memory)
     if budget is None or need * peak <= budget:
         return rows

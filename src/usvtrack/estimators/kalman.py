@@ -20,7 +20,8 @@ check.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+import copy
+from dataclasses import dataclass
 from typing import ClassVar, Literal
 
 import numpy as np
@@ -198,7 +199,7 @@ class Kalman(Estimator):
             given = getattr(self, option_name)
             var = ch.variance() if given == "auto" else (given ** 2, given ** 2)
             variances += list(var[:ch.count])
-        out = replace(self)
+        out = copy.copy(self)            # (the options are valid already: no re-validation)
         object.__setattr__(out, "_r", tuple(max(v, R_FLOOR) for v in variances))
         return out
 
