@@ -23,15 +23,19 @@ from usvtrack.sim.simulate import prepare
 
 pytestmark = pytest.mark.skipif(DISABLED, reason="the lock-step lanes need the JIT")
 
-#: Continuous loops of three kinds: no controller or observer state (PD on a harmonic reference
+#: Continuous loops of four kinds: no controller or observer state (PD on a harmonic reference
 #: with the hyperbolic heading and a harmonic disturbance), controller and observer states with
-#: switching laws (PTC-FTTCS + PTC-SMO, tanh and square roots), actuator dynamics (thrusters) on
-#: the Otter. The last two have no hyperbolic term (a signal's term that is there or not is
-#: structure: signals.counts).
+#: switching laws (PTC-FTTCS + PTC-SMO, tanh and square roots), sliding modes with integral states
+#: (ISMC: sgn; FITSMC: libm's pow, the tanh switch), actuator dynamics (thrusters) on the Otter.
+#: The last ones have no hyperbolic term (a signal's term that is there or not is structure:
+#: signals.counts).
 CASES = {
     "pd": {**scenario_dict("ellipse", "pd", "tv1", t_end=0.3, dt=1e-3),
            "reference": {"kind": "ellipse", "heading_form": "fraction"}},
     "ptc_smo": scenario_dict("line", "ptc_fttcs", "tv1", t_end=0.03, dt=1e-4),
+    "ismc": scenario_dict("line", "ismc", "tv1", t_end=0.1, dt=1e-4),
+    "fitsmc_tanh": scenario_dict("ellipse", "fitsmc", "tv1", t_end=0.1, dt=1e-4,
+                                 controller_options={"fitsmc_switch": "tanh"}),
     "otter_thrusters": scenario_dict("line", "pd", t_end=0.3, dt=1e-3, vessel={"model": "otter"},
                                      actuators={"kind": "thrusters"}),
 }
@@ -68,7 +72,8 @@ def restore_threads():
 #: CI, 67 s with AVX2) and the Otter are marked slow, so that ``make test`` stays well within
 #: CI's 15 minutes on the slower AVX2 machine too: ``pytest -m slow tests/test_lanes.py``.
 @pytest.mark.parametrize("case", [pytest.param("otter_thrusters", marks=pytest.mark.slow), "pd",
-                                  pytest.param("ptc_smo", marks=pytest.mark.slow)])
+                                  *(pytest.param(c, marks=pytest.mark.slow)
+                                    for c in ("ptc_smo", "ismc", "fitsmc_tanh"))])
 def test_lanes_equal_the_scalar_batch_at_every_width(case, restore_threads):
     scs = runs(case, 11)                     # full blocks of L.LANES (4 or 8) and one with spare lanes
     assert L.eligible(prepare(scs[0]).I)
@@ -216,10 +221,10 @@ def test_which_runs_take_the_lanes(monkeypatch):
     assert special.use_lanes("auto", euler, big) and not special.use_lanes("auto", euler, big - 1)
     assert not special.use_lanes("specialised", euler, big)
     ptc = prepare(load_scenario(CASES["ptc_smo"]).updated({"simulation.method": "euler"}))
-    # controller and observer states (with Euler: never compiled here, unlike the RK4 case above):
-    assert special.lanes_pay(p) and not special.lanes_pay(ptc)          # "auto" does not compile them,
-    assert not special.use_lanes("auto", ptc, 10 * big) and special.use_lanes("lanes", ptc)
-    monkeypatch.setattr(special, "lanes_cached", lambda p: True)        # but takes them once compiled
+    # controller and observer states (with Euler: never compiled here, unlike the RK4 case above)
+    # pay as well (note 27):
+    assert special.use_lanes("auto", ptc, big) and not special.use_lanes("auto", ptc, big - 1)
+    monkeypatch.setattr(special, "lanes_cached", lambda p: True)        # and are taken once compiled
     assert special.use_lanes("auto", ptc)
     monkeypatch.undo()
     sampled = prepare(pd.updated({"controller.rate": 50.0}))

@@ -345,6 +345,21 @@ def test_switches_and_table_exponents_are_compiled_in():
     assert B._structure(p) != B._structure(q)             # separate batch groups
 
 
+def test_the_sliding_mode_laws_compile_in_their_switches_and_table_exponents():
+    """ISMC's classical reaching law, q/p = 1 and sgn switch are compiled in, so that no ``pow``
+    is left in its loops (a vector loop computes every branch of ``fpow`` it cannot rule out: the
+    ISMC lanes ran 0.74x the scalar batch, note 27); FITSMC's q/p = 3/5 stays a run-time value, and
+    of the tanh switch only the choice is compiled in, not the width (one loop for every width)."""
+    def fixed(kind, **options):
+        sc = load_scenario(scenario_dict("line", kind, controller_options=options))
+        return dict(((j, i), v) for j, i, v in prepare(sc).fixed if j == 2)      # cp
+
+    assert fixed("ismc") == {(2, 0): 0.0, (2, 4): 1.0, (2, 5): 0.0, (2, 13): 0.0, (2, 14): 0.0}
+    fitsmc = fixed("fitsmc", fitsmc_switch="tanh", tanh_width=0.02, alpha=1.0)
+    assert (2, 4) not in fitsmc and (2, 15) not in fitsmc and (2, 9) not in fitsmc     # 3/5, width, 0.15
+    assert fitsmc[(2, 5)] == 1.0 and fitsmc[(2, 14)] == 1.0 and fitsmc[(2, 7)] == 1.0
+
+
 @pytest.mark.skipif(DISABLED, reason="the specialised loop needs the JIT")
 def test_compiled_in_switches_give_the_general_loops_bits():
     """Runs whose switches take their other values (the paper's c13, an underactuated hull) get a

@@ -47,16 +47,17 @@ def _axis(ei, di, zi, zsi, dd_ref, ea, da, cp):
     """(commanded acceleration, s) for one axis (E17–E23)."""
     printed, lam0, lam1, lam2, qp = cp[0], cp[1], cp[2], cp[3], cp[4]
     fitsmc_reaching, eps, alpha, k_f, beta = cp[5], cp[6], cp[7], cp[8], cp[9]
+    width = cp[15] if cp[14] != 0.0 else 0.0               # 0: sgn (a switch, compiled in)
     if printed != 0.0:
         s = ei + lam1 * zi + lam2 * zsi                    # paper (14) as printed
     else:
         s = di + lam0 * ei + lam1 * zi + lam2 * zsi        # E17
     if fitsmc_reaching != 0.0:                             # E19 with f(e) of E20
         weight = f_weight(ea, cp[10], cp[11], cp[12])
-        reach = (-eps * fpow(s * s + weight * da * da, 0.5 * alpha) * switch(s, cp[14])
+        reach = (-eps * fpow(s * s + weight * da * da, 0.5 * alpha) * switch(s, width)
                  - k_f * fpow(ea, beta) * s)
     else:                                                  # E22, classical
-        reach = -eps * switch(s, cp[14]) - k_f * s
+        reach = -eps * switch(s, width) - k_f * s
     return dd_ref - lam0 * di - lam1 * ei - lam2 * sig(ei, qp) + reach, s
 
 
@@ -96,6 +97,12 @@ class SlidingMode(Controller):
     zdot: ClassVar = _zdot
     model_terms: ClassVar[str] = "n"
     aux_labels: ClassVar[tuple[str, ...]] = ("s_x", "s_y", "s_psi")
+    #: ``cp`` (:meth:`pack`): the surface as printed, the reaching law, the scope of f(e) and the
+    #: switch pick code paths; q/p, alpha (the exponent is alpha/2) and beta are ``fpow``
+    #: exponents. Compiled in, ISMC's q/p = 1 and classical reaching leave no ``pow`` in its loops
+    #: (its lanes ran 0.74x the scalar batch with them: libm's pow in every lane; note 27).
+    switches: ClassVar[tuple[int, ...]] = (0, 5, 13, 14)
+    exponents: ClassVar[tuple[int, ...]] = (4, 7, 9)
 
     fitsm_surface: Literal["damped", "paper", "paper_as_printed"] = option(
         "damped", "sliding surface: damped (lambda0 > 0), paper (lambda0 = 0), paper_as_printed "
@@ -136,7 +143,7 @@ class SlidingMode(Controller):
             self.lambda1, lam2, qp,
             self.fitsmc_reaching(), self.epsilon, self.alpha, self.k_f, self.beta,
             self.xi_f, self.delta_lo, self.delta_hi, self.f_scope == "norm",
-            self.tanh_width if self.fitsmc_switch == "tanh" else 0.0,
+            self.fitsmc_switch == "tanh", self.tanh_width,
         ], dtype=float)
 
 

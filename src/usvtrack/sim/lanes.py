@@ -32,7 +32,7 @@ twice so that the compiling process runs them as fast as the processes that load
 the generated module's own helpers are inlined by Numba, not LLVM, so that the loops over the
 lanes vectorise: note 24), or with
 ``"auto"`` once compiled or where the work pays for the compile
-(:func:`usvtrack.sim.special.use_lanes`, :func:`usvtrack.sim.special.lanes_pay`);
+(:func:`usvtrack.sim.special.use_lanes`);
 the continuous loop only (the paper's ideal timing: no ``rate``, ``delay`` or sensors, so the law
 acts at every step) without the environment (:func:`eligible`); the sampled loop keeps the scalar
 batch. ``lane_stage``, ``sample``, ``lane_block`` and ``run_lanes`` are templates:

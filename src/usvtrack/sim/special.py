@@ -20,7 +20,7 @@ or the environment variable ``USVTRACK_LOOP``): ``"specialised"``, ``"generic"``
 or ``"auto"`` (default): the specialised loop if it is already compiled on this machine or the
 work is long enough to pay for compiling it (:data:`AUTO_STEPS`), else the general one; and the
 lanes for a batch once they are compiled, or where the work pays for their compile
-(:func:`use_lanes`, :func:`lanes_pay`, :data:`AUTO_LANE_STEPS`). Without JIT
+(:func:`use_lanes`, :data:`AUTO_LANE_STEPS`). Without JIT
 (``NUMBA_DISABLE_JIT=1``) both are the same Python code, and the general loop is used.
 """
 
@@ -63,11 +63,15 @@ _SOURCES = ((K, ("control_instant", "control_step", "run", "stage", "stage_rates
 #: 1.25 -> 3.4 M steps/s): it pays back after 0.4-0.7 x 10^8 steps there, kept at 2 x 10^8 for
 #: slower machines until measured on them.
 AUTO_STEPS = 200_000_000
-#: "auto" compiles the lock-step lanes for a batch of at least this many run-steps where they pay
-#: (:func:`lanes_pay`). Measured on 2-core machines: the PD lanes compile in about 70 s (AVX2) and
-#: run 2.5-3x the specialised scalar batch (about 17 M run-steps/s), so 2e9 run-steps (2 minutes
-#: of the scalar batch) save about what the compile costs; with AVX-512 since architecture.md note
-#: 24, 26 s for 4.4x (19 -> 84 M), paid back after 6.5 x 10^8.
+#: "auto" compiles the lock-step lanes for a batch of at least this many run-steps. Measured on
+#: 2-core machines: the PD lanes compile in about 70 s (AVX2) and run 2.5-3x the specialised
+#: scalar batch (about 17 M run-steps/s), so 2e9 run-steps (2 minutes of the scalar batch) save
+#: about what the compile costs; with AVX-512 since architecture.md note 24, 26 s for 4.4x
+#: (19 -> 84 M), paid back after 6.5 x 10^8. Every law runs faster in lanes than in the scalar
+#: batch (16 runs on 2 AVX-512 cores, note 27): PD 3.9x, PID 3.7x, super-twisting 4.4x, ISMC 3.9x
+#: (4.6x with PTC-SMO), backstepping + PTC-SMO 3.9x, PTC-FTTCS + PTC-SMO 3.3x, FTC-FTTCS + PTC-SMO
+#: 2.4x, FITSMC 2.1x (libm's ``pow`` in every lane), each compiled in 45-53 s: the slowest gain
+#: pays its compile back after 2.2 x 10^8 run-steps (FITSMC: 2.7 M run-steps/s scalar).
 AUTO_LANE_STEPS = 2_000_000_000
 LOOPS = ("auto", "specialised", "lanes", "generic")
 
@@ -585,30 +589,18 @@ def lanes_cached(p) -> bool:
     return name in _loaded or _on_disk(name, "run_lanes")
 
 
-def lanes_pay(p) -> bool:
-    """Whether "auto" compiles the lock-step lanes for a large batch of runs shaped like prepared
-    run ``p`` (:data:`AUTO_LANE_STEPS`): when the stage derivatives are the plant's and the
-    actuators' alone (no controller or observer state), which is plain arithmetic and vectorises
-    whole (PD: about 3x the scalar batch). With controller or observer states the lanes gain less
-    (PTC-FTTCS + PTC-SMO: 2.3-3x the scalar batch, architecture.md, notes 18, 19 and 24; its
-    compile, 5-10 minutes before note 23, is 34 s since on an AVX-512 machine, so that it would pay
-    there too), and other laws were not measured; "auto" takes such lanes only once they are
-    compiled."""
-    return int(p.I[K.I_NZC]) == 0 and int(p.I[K.I_NZO]) == 0
-
-
 def use_lanes(loop: str | None, p, steps: int = 0) -> bool:
     """Whether a batch shaped like prepared run ``p`` (``steps`` run-steps in all) runs in
     lock-step lanes (:func:`usvtrack.sim.lanes.eligible` runs only): asked for
-    (``loop="lanes"``), or with ``"auto"`` when they are already compiled (:func:`lanes_cached`:
-    measured faster than the scalar batch for PD and PTC-FTTCS + PTC-SMO) or when the work pays
-    for compiling them (:func:`lanes_pay`, :data:`AUTO_LANE_STEPS`); the same bits either way."""
+    (``loop="lanes"``), or with ``"auto"`` when they are already compiled (:func:`lanes_cached`)
+    or when the work pays for compiling them (:data:`AUTO_LANE_STEPS`: measured faster than the
+    scalar batch for every law); the same bits either way."""
     if _jit.DISABLED or not L.eligible(p.I):
         return False
     loop = choice(loop)
     if loop != "auto":
         return loop == "lanes"
-    return lanes_cached(p) or (lanes_pay(p) and steps >= AUTO_LANE_STEPS)
+    return lanes_cached(p) or steps >= AUTO_LANE_STEPS
 
 
 def use_specialised(loop: str | None, p, steps: int, function: str = "run") -> bool:
