@@ -189,6 +189,23 @@ def test_same_results_with_workers_and_batch_size(issue_run, tmp_path):
         assert comparable(other / "runs.csv") == reference, args
 
 
+def test_auto_weighs_a_compile_against_the_sweeps_work_not_one_batchs(tmp_path, monkeypatch):
+    """Batches last seconds (runner.BATCH_SECONDS), so "auto" is told the work of the batches like
+    each one that the sweep still runs: a long sweep compiles the faster loops a batch alone
+    would not pay for."""
+    from usvtrack.sim import special
+
+    asked = []
+    monkeypatch.setattr(special, "use_lanes", lambda loop, p, steps=0: asked.append(steps) and False)
+    monkeypatch.setattr(special, "use_specialised", lambda loop, p, steps, function="run": False)
+    short_base(tmp_path, t_end=0.01)
+    path = write_sweep(tmp_path, issue_sweep(n=4))     # 8 PTC-FTTCS runs and 4 ISMC runs
+    assert sweep(path, tmp_path / "out", "--workers", "1", "--batch", "2") == 0
+    one = asked[-1]                                     # the last batch: two runs, nothing after
+    assert len(asked) == 6 and one > 0
+    assert asked[0] == 3 * one and asked == sorted(asked, reverse=True)    # 12 / 2 variants / 2
+
+
 # ---------------------------------------------------------------------------------------------
 # exports
 

@@ -35,8 +35,12 @@ NOMINAL_RATE = 1.5e6
 WINDOW = 1 << 16
 
 
-def compute_batch(spec: SweepSpec, indices: list[int], threads: int | None = None) -> list[Record]:
-    """Simulate the runs ``indices`` of ``spec``; invalid samples become ``error`` records."""
+def compute_batch(spec: SweepSpec, indices: list[int], threads: int | None = None,
+                  repeats: int = 1) -> list[Record]:
+    """Simulate the runs ``indices`` of ``spec``; invalid samples become ``error`` records.
+    ``repeats``: how many batches like this one the sweep still runs here, so that ``"auto"``
+    weighs compiling a faster loop against the sweep's work, not one batch's (batches are sized
+    to seconds: :data:`BATCH_SECONDS`; :func:`usvtrack.sim.batch.simulate_many`)."""
     from ..sim.batch import simulate_many
 
     records: list[Record | None] = []
@@ -55,7 +59,7 @@ def compute_batch(spec: SweepSpec, indices: list[int], threads: int | None = Non
         scenarios.append(sc)
     if scenarios:
         try:
-            results = simulate_many(scenarios, threads=threads, loop=spec.loop)
+            results = simulate_many(scenarios, threads=threads, loop=spec.loop, repeats=repeats)
         except Exception as err:  # a failure of the whole batch is recorded, not fatal
             results = [{"status": "error", "message": f"{type(err).__name__}: {err}"}] * len(scenarios)
         for slot, sc, m in zip(todo, scenarios, results):
@@ -185,7 +189,8 @@ def _run(spec: SweepSpec, out: Path, client, workers, quiet, batch, repair, same
                                                 workers, batch)
                 else:
                     for chunk in _batches(spec, _missing(store, total), threads, batch):
-                        records = compute_batch(spec, chunk, threads)
+                        left = (total - done - computed) // len(spec.variants)     # runs like these
+                        records = compute_batch(spec, chunk, threads, max(1, -(-left // len(chunk))))
                         store.add(records)
                         steps += sum(r.metrics.get("steps", 0) for r in records)
                         computed += len(chunk)
@@ -269,7 +274,10 @@ def _run_dask(spec, todo, remaining, store, bar, client, workers, batch) -> tupl
     queue = _chunks(_by_structure(todo, spec.runs.per_sample), size)
     spec_future = client.scatter(spec, broadcast=True)
     pending = as_completed()
-    submit = lambda chunk: pending.add(client.submit(compute_batch, spec_future, chunk, 1, pure=False))  # noqa: E731
+    # batches like one of a variant's that each worker runs:
+    per_worker = max(1, -(-remaining // (size * len(spec.variants) * max(1, len(client.nthreads())))))
+    submit = lambda chunk: pending.add(client.submit(compute_batch, spec_future, chunk, 1, per_worker,  # noqa: E731
+                                                     pure=False))
     for _ in range(workers or 2 * nthreads):
         chunk = next(queue, None)
         if chunk is not None:
