@@ -163,24 +163,13 @@ def combine(x, K, AB, i, n, h, out):
     vanish from the code): the sum starts at its first nonzero term, the same value as the full
     sum from +0 but for the sign of a zero sum, which reaches ``out`` only where ``x`` is -0 too
     (note 26); a non-finite stage derivative with a zero coefficient still reaches the state
-    through the final weights. A sum of one term a K[m] is x + (h a) K[m], one product per entry
-    (h a is the same in every step): the same bits as h (a K[m]) where a is a power of two, as in
-    every stage of the methods here, but for a subnormal K[m] (note 27). With n = 0 (an explicit
-    method's first stage) out = x: x + h * 0 is x but for the sign of a zero, and a specialised
-    loop then sees that stage 0 is taken at the state itself (what the control instant computed
-    there, such as the sine and cosine of the heading, is not computed again)."""
-    terms, single = 0, 0
-    for m in range(n):
-        if AB[i, m] != 0.0:
-            terms += 1
-            single = m
-    ha = h * AB[i, single]
+    through the final weights. With n = 0 (an explicit method's first stage) out = x: x + h * 0
+    is x but for the sign of a zero, and a specialised loop then sees that stage 0 is taken at the
+    state itself (what the control instant computed there, such as the sine and cosine of the
+    heading, is not computed again)."""
     for j in range(x.shape[0]):
         if n == 0:
             out[j] = x[j]
-            continue
-        if terms == 1:
-            out[j] = x[j] + ha * K[single, j]
             continue
         inc = 0.0
         first = True
