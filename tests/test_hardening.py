@@ -364,6 +364,17 @@ def test_memory_cap_from_option_environment_and_api(tmp_path, capsys, monkeypatc
         assert preflight.parse_size(text) == size
 
 
+def test_a_small_run_reads_no_memory_figures(monkeypatch):
+    """A log under ``preflight.SMALL`` with no cap is not checked against the memory available
+    (five file reads, a good part of a short run's fixed cost); a larger one is."""
+    reads = []
+    monkeypatch.setattr(preflight, "available_memory", lambda: reads.append(1) or 2**40)
+    ut.simulate(ut.load_scenario(SMALL))
+    assert reads == []
+    big = ut.load_scenario(SMALL).updated({"simulation.t_end": 2000.0, "simulation.log_every": 1})
+    assert preflight.log_rows(prepare(big)) == 2 * 10**6 + 3 and reads == [1]
+
+
 def test_metrics_only_run_has_the_same_metrics(tmp_path, capsys):
     path = scenario_file(tmp_path, {"simulation.t_end": 0.5, "simulation.dt": 1e-4},
                          controller={"kind": "ptc_fttcs"}, observer={"kind": "ptc_smo"},
