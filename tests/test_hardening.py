@@ -663,8 +663,8 @@ def test_a_sigterm_whose_exception_is_lost_still_stops_the_sweep(tmp_path, capsy
 
     compute, lost = runner.compute_batch, []
 
-    def batch_that_loses_a_sigterm(spec, indices, threads=None):
-        records = compute(spec, indices, threads)
+    def batch_that_loses_a_sigterm(spec, indices, *rest):
+        records = compute(spec, indices, *rest)
         if indices[0] == 4:
             try:
                 os.kill(os.getpid(), signal.SIGTERM)
