@@ -157,7 +157,7 @@ def memory_budget(max_memory: int | str | None = None) -> tuple[int | None, str]
 
 def _small(need: int, max_memory) -> bool:
     """Whether ``need`` bytes are below :data:`SMALL` with no cap set: not checked, so that a short
-    run does not read the memory available (five files, about a third of a PTC run's fixed cost)."""
+    run does not read the memory available (five files, a good part of a short run's fixed cost)."""
     return need < SMALL and max_memory is None and not os.environ.get(CAP_VARIABLE)
 
 

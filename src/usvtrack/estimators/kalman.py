@@ -19,8 +19,8 @@ check.
 
 from __future__ import annotations
 
-import math
 import copy
+import math
 from dataclasses import dataclass
 from typing import ClassVar, Literal
 
