@@ -312,6 +312,10 @@ def optimised_twice():
         library._optimize_final_module = once
 
 
+#: The (dispatcher, signature, frozen) that :func:`compiled` has compiled, by identity.
+_ready: dict[tuple[int, int, bool], tuple] = {}
+
+
 def compiled(dispatcher, signature, *, frozen: bool = False, twice: bool = False):
     """Return ``dispatcher`` compiled for ``signature`` (once per process; a no-op without JIT).
 
@@ -332,10 +336,6 @@ def compiled(dispatcher, signature, *, frozen: bool = False, twice: bool = False
             dispatcher.disable_compile()
         _ready[key] = (dispatcher, signature)           # (holds them: their ids stay theirs)
     return dispatcher
-
-
-#: The (dispatcher, signature, frozen) that :func:`compiled` has compiled, by identity.
-_ready: dict[tuple[int, int, bool], tuple] = {}
 
 
 #: Alignment of the stack arrays (bytes): one cache line, the width of an AVX-512 register.

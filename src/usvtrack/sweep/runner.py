@@ -72,6 +72,13 @@ def compute_batch(spec: SweepSpec, indices: list[int], threads: int | None = Non
     return records  # type: ignore[return-value]
 
 
+def _batches_left(spec: SweepSpec, runs_left: int, size: int, workers: int = 1) -> int:
+    """Batches of ``size`` runs like one of a variant's that each of ``workers`` still runs (the
+    ``repeats`` of :func:`compute_batch`; a variant is taken to be one structure), at least 1."""
+    per_variant = runs_left // len(spec.variants)
+    return max(1, -(-per_variant // (size * max(1, workers))))
+
+
 def _missing(store: Store, total: int) -> Iterator[int]:
     """The indices not yet in the store, in order, read window by window (constant memory)."""
     start = 0
@@ -189,8 +196,8 @@ def _run(spec: SweepSpec, out: Path, client, workers, quiet, batch, repair, same
                                                 workers, batch)
                 else:
                     for chunk in _batches(spec, _missing(store, total), threads, batch):
-                        left = (total - done - computed) // len(spec.variants)     # runs like these
-                        records = compute_batch(spec, chunk, threads, max(1, -(-left // len(chunk))))
+                        records = compute_batch(spec, chunk, threads,
+                                                _batches_left(spec, total - done - computed, len(chunk)))
                         store.add(records)
                         steps += sum(r.metrics.get("steps", 0) for r in records)
                         computed += len(chunk)
@@ -274,8 +281,7 @@ def _run_dask(spec, todo, remaining, store, bar, client, workers, batch) -> tupl
     queue = _chunks(_by_structure(todo, spec.runs.per_sample), size)
     spec_future = client.scatter(spec, broadcast=True)
     pending = as_completed()
-    # batches like one of a variant's that each worker runs:
-    per_worker = max(1, -(-remaining // (size * len(spec.variants) * max(1, len(client.nthreads())))))
+    per_worker = _batches_left(spec, remaining, size, len(client.nthreads()))
     submit = lambda chunk: pending.add(client.submit(compute_batch, spec_future, chunk, 1, per_worker,  # noqa: E731
                                                      pure=False))
     for _ in range(workers or 2 * nthreads):
